@@ -1,0 +1,43 @@
+# ssme-detect: every target sets up its own virtual environment on a fresh machine.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+BASE   := $(VENV)/.installed-base
+FULL   := $(VENV)/.installed-test
+
+.PHONY: demo test lint typecheck docs bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(BASE): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e .
+	touch $@
+
+$(FULL): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@ $(BASE)
+
+demo: $(BASE)
+	$(BIN)/ssme-detect demo --out demo-output --json demo-output/demo.json
+
+lint: $(FULL)
+	$(BIN)/ruff check src tests benchmarks scripts
+	$(BIN)/ruff format --check src tests benchmarks scripts
+
+typecheck: $(FULL)
+	$(BIN)/mypy src
+
+docs: $(FULL)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir build/site
+
+test: lint typecheck docs
+	$(BIN)/python -m pytest
+
+bench: $(FULL)
+	mkdir -p build/bench
+	$(BIN)/python benchmarks/engine_speed.py --json build/bench/engine_speed.json
+
+clean:
+	rm -rf $(VENV) build demo-output .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,39 @@
+site_name: ssme-detect
+site_description: Model-based fault detection and diagnosis for the Space Shuttle Main Engine
+repo_name: ssme-detect
+strict: true
+theme:
+  name: material
+  features:
+    - content.code.copy
+    - navigation.sections
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.superfences
+extra_javascript:
+  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            members_order: source
+            show_root_heading: true
+            heading_level: 2
+nav:
+  - Home: index.md
+  - The engine model: engine.md
+  - Command line: cli.md
+  - Architecture: architecture.md
+  - API reference:
+      - Engine: api/engine.md
+      - Data and files: api/data.md

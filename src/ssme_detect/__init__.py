@@ -1,0 +1,49 @@
+"""ssme-detect: model-based fault detection and diagnosis for liquid rocket engines.
+
+The flagship process is the Space Shuttle Main Engine (RS-25), after Duyar & Merrill,
+"Fault Diagnosis for the Space Shuttle Main Engine" (J. Guidance, 1992). The package is
+organised as the paper's data flow: ``engine`` (the nonlinear process) -> ``ident``
+(alpha-canonical point models, linked model) -> ``residuals`` -> ``detect`` ->
+``classify``; ``bench`` and ``gap`` compose them.
+"""
+
+from ._version import __version__
+from .data import Run, RunBatch
+from .engine import (
+    EngineModel,
+    EngineParameters,
+    Scenario,
+    SensorModel,
+    SSMEPlant,
+    simulate,
+    simulate_batch,
+    trim,
+)
+from .errors import (
+    ConfigError,
+    DataError,
+    FaultSpecError,
+    SimulationError,
+    SSMEDetectError,
+)
+from .plant import Plant
+
+__all__ = [
+    "ConfigError",
+    "DataError",
+    "EngineModel",
+    "EngineParameters",
+    "FaultSpecError",
+    "Plant",
+    "Run",
+    "RunBatch",
+    "SSMEDetectError",
+    "SSMEPlant",
+    "Scenario",
+    "SensorModel",
+    "SimulationError",
+    "__version__",
+    "simulate",
+    "simulate_batch",
+    "trim",
+]

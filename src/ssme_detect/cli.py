@@ -1,0 +1,307 @@
+"""The ``ssme-detect`` command line.
+
+Every command takes ``--json PATH`` and writes its machine-readable result there:
+strict JSON (missing values are null) with a ``provenance`` block (package version,
+command, seed, configuration and its hash). Errors on bad input print one line,
+``error: ...``, and exit with status 2; no partial output file is left behind.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, TypeVar, cast
+
+import typer
+
+from . import __version__
+from .errors import SSMEDetectError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Model-based fault detection and diagnosis for the Space Shuttle Main Engine.",
+)
+
+JsonOpt = Annotated[
+    Path | None, typer.Option("--json", help="Write the machine-readable result to this file.")
+]
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _emit(
+    json_path: Path | None, result: dict[str, Any], config: dict[str, Any], seed: int | None = None
+) -> None:
+    from .fileio import provenance, write_json
+
+    if json_path is not None:
+        write_json(json_path, {**result, "provenance": provenance(config, seed)})
+
+
+def _console() -> Any:
+    from rich.console import Console
+
+    return Console()
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option("--version", help="Print the version and exit.")] = False,
+) -> None:
+    if version:
+        typer.echo(__version__)
+        raise typer.Exit()
+
+
+@app.command()
+def steady(
+    power: Annotated[
+        float, typer.Option(help="Chamber pressure request, % of rated power.")
+    ] = 104.5,
+    mr: Annotated[float, typer.Option(help="Mixture ratio request (O/F).")] = 6.03,
+    json_path: JsonOpt = None,
+) -> None:
+    """Trim the engine to a steady Pc and MR and print the operating point."""
+    from .engine import EngineModel, trim
+
+    tp = trim(EngineModel(), power, mr)
+    result: dict[str, Any] = {
+        "power_pct": power,
+        "mr_request": mr,
+        **tp.outputs,
+        "opov_deg": tp.opov_deg,
+        "fpov_deg": tp.fpov_deg,
+    }
+    _emit(json_path, result, {"command": "steady", "power": power, "mr": mr})
+    con = _console()
+    for k in (
+        "pc_psia",
+        "mr",
+        "s_hpft_rpm",
+        "s_hpot_rpm",
+        "p_fpb_psia",
+        "p_opb_psia",
+        "t_fpb_k",
+        "t_opb_k",
+        "flow_total_lbs",
+        "opov_deg",
+        "fpov_deg",
+    ):
+        con.print(f"{k:16s} {result[k]:12.3f}")
+
+
+@app.command()
+def simulate(
+    profile: Annotated[str, typer.Option(help="paper | flight | steady")] = "paper",
+    fault: Annotated[
+        list[str] | None,
+        typer.Option("--fault", help="<mode>:<args>[@<onset s>]; repeatable. See `faults`."),
+    ] = None,
+    out: Annotated[Path | None, typer.Option(help="Write the run as CSV here.")] = None,
+    power: Annotated[float | None, typer.Option(help="Power (% RPL) for --profile steady.")] = None,
+    mr: Annotated[float | None, typer.Option(help="MR for --profile steady.")] = None,
+    duration: Annotated[float | None, typer.Option(help="Run length [s].")] = None,
+    dt: Annotated[float, typer.Option(help="Sample interval [s].")] = 0.04,
+    inputs: Annotated[
+        Path | None, typer.Option(help="CSV of t_s, opov_cmd_deg, fpov_cmd_deg to replay.")
+    ] = None,
+    noise: Annotated[str, typer.Option(help="none | default")] = "default",
+    mode: Annotated[str | None, typer.Option(help="replay | closed (request profiles)")] = None,
+    seed: Annotated[int, typer.Option(help="Noise seed.")] = 0,
+    json_path: JsonOpt = None,
+) -> None:
+    """Simulate one run, nominal or with faults, and write it as CSV."""
+    from .engine import CommandHistory
+    from .engine import simulate as _simulate
+    from .errors import ConfigError
+
+    if noise not in ("none", "default"):
+        raise ConfigError(f"--noise must be 'none' or 'default'; got {noise!r}")
+    prof: Any = CommandHistory.from_csv(inputs) if inputs is not None else profile
+    if inputs is None and profile not in ("paper", "flight", "steady"):
+        raise ConfigError(f"--profile must be paper, flight or steady; got {profile!r}")
+    run = _simulate(
+        prof,
+        fault or [],
+        mode=cast(Any, mode),
+        power=power,
+        mr=mr,
+        duration=duration,
+        dt=dt,
+        noise=noise,
+        seed=seed,
+    )
+    if out is not None:
+        run.to_csv(out)
+    summary = {
+        "n_samples": run.n_samples,
+        "dt_s": run.dt,
+        "columns": list(run.columns),
+        "meta": dict(run.meta),
+        "out": str(out) if out is not None else None,
+        "final": {c: float(run[c][-1]) for c in ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")},
+    }
+    _emit(
+        json_path,
+        summary,
+        {
+            "command": "simulate",
+            "profile": profile,
+            "faults": fault or [],
+            "power": power,
+            "mr": mr,
+            "duration": duration,
+            "dt": dt,
+            "inputs": str(inputs) if inputs else None,
+            "noise": noise,
+            "mode": mode,
+        },
+        seed,
+    )
+    con = _console()
+    con.print(
+        f"{run.n_samples} samples of {len(run.columns)} columns" + (f" -> {out}" if out else "")
+    )
+    for f in run.meta["faults"]:
+        con.print(
+            f"  {f['spec']}: onset {f['onset_s']:g} s, binds at "
+            + (f"{f['bind_s']:g} s" if f["bind_s"] is not None else "never")
+        )
+
+
+@app.command()
+def faults(json_path: JsonOpt = None) -> None:
+    """List every fault mode with its arguments and units."""
+    from .engine import FAULT_MODES
+
+    rows = [
+        {
+            "mode": m.name,
+            "usage": m.usage,
+            "sensor": m.sensor,
+            "description": m.description,
+            "args": [{"name": a.name, "unit": a.unit, "min": a.lo, "max": a.hi} for a in m.args],
+        }
+        for m in FAULT_MODES.values()
+    ]
+    _emit(json_path, {"modes": rows}, {"command": "faults"})
+    con = _console()
+    for r in rows:
+        con.print(f"{r['usage']:48s} {r['description']}")
+
+
+@app.command("step-response")
+def step_response_cmd(
+    power: Annotated[float, typer.Option(help="Operating point, % of rated power.")] = 104.5,
+    mr: Annotated[float, typer.Option(help="Operating point mixture ratio.")] = 6.03,
+    json_path: JsonOpt = None,
+) -> None:
+    """Time constants of the linearised engine and open-loop valve step responses."""
+    from .engine import EngineModel, linearize, step_response
+
+    model = EngineModel()
+    lin = linearize(model, power, mr)
+    steps = {v: step_response(model, power, mr, v) for v in ("opov", "fpov")}
+    result: dict[str, Any] = {
+        "power_pct": power,
+        "mr": mr,
+        "time_constants_s": [float(t) for t in lin.time_constants()],
+        "steps": {
+            v: {"step_deg": s.step_deg, "gain_per_deg": s.gain, "t63_s": s.t63_s}
+            for v, s in steps.items()
+        },
+    }
+    _emit(json_path, result, {"command": "step-response", "power": power, "mr": mr})
+    con = _console()
+    con.print("time constants [s]: " + ", ".join(f"{t:.4f}" for t in result["time_constants_s"]))
+    for v, s in steps.items():
+        for k in s.gain:
+            con.print(f"{v} step -> {k:12s} gain {s.gain[k]:10.4f}/deg  t63 {s.t63_s[k]:.3f} s")
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option(help="Folder for figures.")] = Path("demo-output"),
+    json_path: JsonOpt = None,
+) -> None:
+    """Simulate the paper profile nominal and with the six training faults; save a figure."""
+    import numpy as np
+
+    from .engine import Scenario, parse_faults, simulate_batch
+    from .plots import plot_runs
+
+    specs = [
+        "opov-stuck:45",
+        "opov-stuck:47",
+        "opov-stuck:50",
+        "fpov-stuck:53",
+        "fpov-stuck:57",
+        "fpov-stuck:59.5",
+    ]
+    out.mkdir(parents=True, exist_ok=True)
+    batch = simulate_batch(
+        [Scenario("paper", (), seed=0)]
+        + [Scenario("paper", parse_faults(s), seed=i + 1) for i, s in enumerate(specs)]
+    )
+    runs = list(batch)
+    fig = plot_runs(
+        runs,
+        ["nominal", *specs],
+        out / "paper_profile_faults.png",
+        title="paper profile: nominal and the six training faults (open-loop replay)",
+    )
+    nominal = runs[0]
+    rows = []
+    for spec, run in zip(specs, runs[1:], strict=True):
+        d_pc = run.true("pc_psia") - nominal.true("pc_psia")
+        d_mr = run.true("mr") - nominal.true("mr")
+        rows.append(
+            {
+                "fault": spec,
+                "bind_s": run.meta["faults"][0]["bind_s"],
+                "max_abs_dpc_psia": float(np.max(np.abs(d_pc))),
+                "max_abs_dmr": float(np.max(np.abs(d_mr))),
+            }
+        )
+    _emit(json_path, {"runs": rows, "figures": [str(fig)]}, {"command": "demo", "out": str(out)})
+    from rich.table import Table
+
+    table = Table(title="paper profile, six training faults (vs nominal, noise-free)")
+    for col in ("fault", "binds at [s]", "max |dPc| [psia]", "max |dMR|"):
+        table.add_column(col)
+    for r in rows:
+        table.add_row(
+            r["fault"],
+            "never" if r["bind_s"] is None else f"{r['bind_s']:.2f}",
+            f"{r['max_abs_dpc_psia']:.1f}",
+            f"{r['max_abs_dmr']:.3f}",
+        )
+    con = _console()
+    con.print(table)
+    con.print(f"figure: {fig}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the app, turning package errors into one-line messages."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except SSMEDetectError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except typer.Exit as exc:
+        return int(exc.exit_code or 0)
+    except typer.Abort:
+        return 1
+    except Exception as exc:  # click usage errors
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            return exc.exit_code
+        raise
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

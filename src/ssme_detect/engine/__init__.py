@@ -1,0 +1,71 @@
+"""The nonlinear SSME powerhead model: "the unknown process" of Duyar & Merrill.
+
+A lumped-parameter transient model of the staged-combustion cycle's high-pressure
+core: HPFTP and HPOTP rotors, fuel and oxidizer preburners, hot-gas manifold and main
+chamber as gas volumes, a quasi-static liquid network with affinity-law pumps, valve
+actuators, a 50 Hz Pc/MR controller, faults and a sensor layer. See docs/engine.md.
+"""
+
+from .analysis import Linearization, StepResponse, linearize, step_response
+from .faults import FAULT_MODES, Fault, FaultMode, parse_fault, parse_faults
+from .model import EngineModel
+from .parameters import EngineParameters, calibrate, parameter_table
+from .plant import PAPER_OUTPUTS, SSMEPlant
+from .profiles import (
+    CommandHistory,
+    RequestProfile,
+    flight_profile,
+    paper_profile,
+    steady_profile,
+)
+from .sensors import DEFAULT_NOISE, SensorModel
+from .simulate import (
+    COLUMNS,
+    ControllerSettings,
+    IntegratorSettings,
+    Scenario,
+    nominal_commands,
+    simulate,
+    simulate_batch,
+)
+from .thermo import ThermoTable, load_thermo_table
+from .trim import MR_RANGE, POWER_RANGE, TrimPoint, steady_state, trim
+
+__all__ = [
+    "COLUMNS",
+    "DEFAULT_NOISE",
+    "FAULT_MODES",
+    "MR_RANGE",
+    "PAPER_OUTPUTS",
+    "POWER_RANGE",
+    "CommandHistory",
+    "ControllerSettings",
+    "EngineModel",
+    "EngineParameters",
+    "Fault",
+    "FaultMode",
+    "IntegratorSettings",
+    "Linearization",
+    "RequestProfile",
+    "SSMEPlant",
+    "Scenario",
+    "SensorModel",
+    "StepResponse",
+    "ThermoTable",
+    "TrimPoint",
+    "calibrate",
+    "flight_profile",
+    "linearize",
+    "load_thermo_table",
+    "nominal_commands",
+    "paper_profile",
+    "parameter_table",
+    "parse_fault",
+    "parse_faults",
+    "simulate",
+    "simulate_batch",
+    "steady_profile",
+    "steady_state",
+    "step_response",
+    "trim",
+]

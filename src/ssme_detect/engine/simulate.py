@@ -1,0 +1,528 @@
+"""Simulate the engine: profiles and faults in, sampled :class:`~ssme_detect.data.Run` out.
+
+Three modes:
+
+``replay`` (the paper's setting, the default for request profiles)
+    The 50 Hz controller flies the profile on the *nominal* engine; its valve commands
+    are then replayed open loop on the (possibly faulted) engine, so every run of a
+    profile gets the same command history.
+``closed``
+    The controller flies the faulted engine and reacts to the fault (it partly masks a
+    valve fault).
+``open``
+    A :class:`~ssme_detect.engine.profiles.CommandHistory` is replayed as given.
+
+Each run starts from the steady state of its first command (open loop and replay) or
+its first request (closed loop). Sample ``k`` is taken at ``t = k dt`` and records the
+state there and the command in force from then on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any, Literal
+
+import numpy as np
+
+from .._validate import check_in_range, check_positive, check_sample_grid
+from ..data import Run, RunBatch
+from ..errors import ConfigError, SimulationError, describe
+from . import layout as L
+from .faults import Fault, bind_time, fault_vector, parse_faults
+from .integrate import N_CTRL_HEAD, STATUS_NETWORK, feedforward, integrate_batch
+from .model import EngineModel
+from .profiles import CommandHistory, RequestProfile, flight_profile, paper_profile, steady_profile
+from .sensors import SensorModel
+from .trim import steady_state, trim, trim_map
+
+__all__ = [
+    "COLUMNS",
+    "ControllerSettings",
+    "IntegratorSettings",
+    "Scenario",
+    "nominal_commands",
+    "resolve_profile",
+    "simulate",
+    "simulate_batch",
+]
+
+Mode = Literal["replay", "closed", "open"]
+ProfileLike = str | RequestProfile | CommandHistory
+
+_FIRST = (
+    "opov_cmd_deg",
+    "fpov_cmd_deg",
+    "opov_pos_deg",
+    "fpov_pos_deg",
+    "pc_psia",
+    "mr",
+    "s_hpft_rpm",
+    "s_hpot_rpm",
+)
+COLUMNS: tuple[str, ...] = _FIRST + tuple(n for n in L.AUX_NAMES if n not in _FIRST)
+UNITS: tuple[str, ...] = tuple("deg" if n.endswith("_cmd_deg") else L.AUX_UNITS[n] for n in COLUMNS)
+_AUX_INDEX = np.array([L.AUX_NAMES.index(n) for n in COLUMNS[2:]])
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """The 50 Hz thrust and mixture-ratio controller.
+
+    Two PI loops with a feed-forward from the trim map: the thrust loop moves the OPOV
+    on the chamber-pressure error (in fractions of rated Pc), the mixture-ratio loop
+    moves the FPOV on the MR error (opening the FPOV lowers MR, hence the sign):
+
+    .. math::
+        \\theta_o = \\theta_o^{ff} + k_{p,c} e_c + k_{i,c}\\!\\int e_c,\\qquad
+        \\theta_f = \\theta_f^{ff} - k_{p,r} e_r - k_{i,r}\\!\\int e_r
+
+    with conditional integration as anti-windup. The loops sense the true chamber
+    pressure and mixture ratio (the noise-free outputs).
+    """
+
+    dt_s: float = 0.02
+    kp_pc: float = 30.0
+    ki_pc: float = 250.0
+    kp_mr: float = 8.0
+    ki_mr: float = 100.0
+
+    def __post_init__(self) -> None:
+        check_positive("ControllerSettings.dt_s", self.dt_s)
+        for n in ("kp_pc", "ki_pc", "kp_mr", "ki_mr"):
+            v = check_in_range(f"ControllerSettings.{n}", getattr(self, n), 0.0, 1e6)
+            object.__setattr__(self, n, v)
+
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    """Step settings of the Rosenbrock integrator (see ``integrate``).
+
+    ``max_step_s`` is the largest integration step (each control tick is split into
+    equal steps no longer than it); ``jac_every`` the number of steps between Jacobian
+    updates.
+    """
+
+    max_step_s: float = 0.005
+    jac_every: int = 4
+
+    def __post_init__(self) -> None:
+        check_positive("IntegratorSettings.max_step_s", self.max_step_s)
+        if not isinstance(self.jac_every, int) or self.jac_every < 1:
+            raise ConfigError(
+                f"IntegratorSettings.jac_every must be an integer >= 1; got {self.jac_every!r}"
+            )
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run to simulate: profile, faults, noise seed and mode."""
+
+    profile: ProfileLike = "paper"
+    faults: tuple[Fault, ...] = ()
+    seed: int | None = 0
+    mode: Mode | None = None
+    power: float | None = None
+    mr: float | None = None
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "faults", parse_faults(self.faults))
+        if self.mode is not None and self.mode not in ("replay", "closed", "open"):
+            raise ConfigError(
+                f"mode must be 'replay', 'closed' or 'open'; got {describe(self.mode)}"
+            )
+
+
+def resolve_profile(
+    profile: ProfileLike,
+    power: float | None = None,
+    mr: float | None = None,
+    duration: float | None = None,
+) -> RequestProfile | CommandHistory:
+    """Turn a profile name (``paper``, ``flight``, ``steady``) into a profile object."""
+    if isinstance(profile, RequestProfile | CommandHistory):
+        return profile
+    if profile == "paper":
+        return paper_profile()
+    if profile == "flight":
+        return flight_profile()
+    if profile == "steady":
+        if power is None or mr is None:
+            raise ConfigError("the steady profile needs power (% RPL) and mr")
+        return steady_profile(power, mr, duration if duration is not None else 8.0)
+    raise ConfigError(
+        f"profile must be 'paper', 'flight', 'steady', a RequestProfile or a CommandHistory; "
+        f"got {describe(profile)}"
+    )
+
+
+def _ctrl_vector(model: EngineModel, settings: ControllerSettings) -> np.ndarray:
+    tm = trim_map(model)
+    head = np.array(
+        [
+            settings.kp_pc,
+            settings.ki_pc,
+            settings.kp_mr,
+            settings.ki_mr,
+            settings.dt_s,
+            tm.power_pct[0] / 100.0,
+            (tm.power_pct[1] - tm.power_pct[0]) / 100.0,
+            tm.power_pct.size,
+            tm.mr[0],
+            tm.mr[1] - tm.mr[0],
+            tm.mr.size,
+        ]
+    )
+    if head.size != N_CTRL_HEAD:  # the kernel reads the map after N_CTRL_HEAD entries
+        raise SimulationError(f"controller header has {head.size} entries, not {N_CTRL_HEAD}")
+    return np.concatenate([head, tm.opov_deg.ravel(), tm.fpov_deg.ravel()])
+
+
+def _ticks(
+    dt: float, n_samples: int, settings: ControllerSettings, need_controller: bool
+) -> tuple[float, int]:
+    ratio = dt / settings.dt_s
+    k = round(ratio)
+    if k >= 1 and abs(ratio - k) < 1e-9:
+        return settings.dt_s, k
+    if need_controller:
+        raise ConfigError(
+            f"dt must be a whole multiple of the controller period {settings.dt_s:g} s for a "
+            f"request profile; got dt={dt:g} s"
+        )
+    return dt, 1
+
+
+def _run_kernel(
+    model: EngineModel,
+    x0: np.ndarray,
+    cmds: np.ndarray,
+    refs: np.ndarray,
+    closed: bool,
+    faults: np.ndarray,
+    dt_tick: float,
+    ticks_per_sample: int,
+    n_samples: int,
+    controller: ControllerSettings,
+    integrator: IntegratorSettings,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n_sub = max(1, math.ceil(dt_tick / integrator.max_step_s - 1e-9))
+    h = dt_tick / n_sub
+    r = x0.shape[0]
+    out_x = np.empty((r, n_samples, L.N_STATE))
+    out_aux = np.empty((r, n_samples, L.N_AUX))
+    status = np.zeros((r, 2), dtype=np.int64)
+    cmds = np.ascontiguousarray(cmds, dtype=np.float64).copy()
+    ctrl = _ctrl_vector(model, controller)
+    integ0 = np.zeros((r, 2))
+    if closed:
+        # bumpless start: the PI integrators begin where the commands equal the initial
+        # valve positions (the trim angles of the first request)
+        for i in range(r):
+            ff_o, ff_f = feedforward(ctrl, float(refs[i, 0, 0]), float(refs[i, 0, 1]))
+            if controller.ki_pc > 0:
+                integ0[i, 0] = (x0[i, L.X_OPOV] - ff_o) / controller.ki_pc
+            if controller.ki_mr > 0:
+                integ0[i, 1] = (ff_f - x0[i, L.X_FPOV]) / controller.ki_mr
+    integrate_batch(
+        np.ascontiguousarray(x0),
+        cmds,
+        np.ascontiguousarray(refs),
+        integ0,
+        closed,
+        ctrl,
+        model.coef,
+        np.ascontiguousarray(faults),
+        model.table.props,
+        model.thermo_grid,
+        h,
+        n_sub,
+        ticks_per_sample,
+        integrator.jac_every,
+        model.state_scale,
+        out_x,
+        out_aux,
+        status,
+    )
+    bad = np.nonzero(status[:, 0])[0]
+    if bad.size:
+        i = int(bad[0])
+        what = (
+            "the liquid network did not converge"
+            if status[i, 0] == STATUS_NETWORK
+            else "the state became non-finite"
+        )
+        raise SimulationError(
+            f"run {i} failed at t = {status[i, 1] * dt_tick:g} s: {what} (the engine left "
+            "its operating envelope; check the fault severities and commands)"
+        )
+    return out_x, out_aux, cmds
+
+
+@lru_cache(maxsize=32)
+def _nominal_cached(
+    model: EngineModel,
+    profile: RequestProfile,
+    dt_tick: float,
+    n_ticks: int,
+    controller: ControllerSettings,
+    integrator: IntegratorSettings,
+) -> np.ndarray:
+    t = np.arange(n_ticks) * dt_tick
+    pw, mr = profile.at(t)
+    refs = np.stack([pw / 100.0, mr], axis=1)[None]
+    x0 = trim(model, float(pw[0]), float(mr[0])).state[None]
+    _, _, cmds = _run_kernel(
+        model,
+        x0,
+        np.zeros((1, n_ticks, 2)),
+        refs,
+        True,
+        fault_vector(())[None],
+        dt_tick,
+        n_ticks,
+        1,
+        controller,
+        integrator,
+    )
+    out = cmds[0]
+    out.setflags(write=False)
+    return out
+
+
+def nominal_commands(
+    model: EngineModel,
+    profile: RequestProfile,
+    dt_tick: float,
+    n_ticks: int,
+    controller: ControllerSettings | None = None,
+    integrator: IntegratorSettings | None = None,
+) -> np.ndarray:
+    """Valve commands ``(n_ticks, 2)`` the controller gives flying ``profile`` nominally."""
+    return _nominal_cached(
+        model,
+        profile,
+        dt_tick,
+        n_ticks,
+        controller or ControllerSettings(),
+        integrator or IntegratorSettings(),
+    )
+
+
+def _noise_model(noise: str | SensorModel | None) -> SensorModel:
+    if isinstance(noise, SensorModel):
+        return noise
+    if noise is None or noise == "none":
+        return SensorModel.none()
+    if noise == "default":
+        return SensorModel.default()
+    raise ConfigError(f"noise must be 'default', 'none' or a SensorModel; got {describe(noise)}")
+
+
+def simulate_batch(
+    scenarios: Sequence[Scenario],
+    *,
+    duration: float | None = None,
+    dt: float = 0.04,
+    noise: str | SensorModel | None = "default",
+    model: EngineModel | None = None,
+    controller: ControllerSettings | None = None,
+    integrator: IntegratorSettings | None = None,
+) -> RunBatch:
+    """Simulate several scenarios of equal length in one batched, parallel integration.
+
+    Parameters
+    ----------
+    scenarios
+        The runs. Request profiles default to ``replay`` mode, command histories to
+        ``open``.
+    duration
+        Length [s]; by default the (common) length of the scenarios' profiles.
+    dt
+        Sample interval [s]; must divide ``duration`` (and, for request profiles, be a
+        multiple of the 0.02 s controller period).
+    noise
+        ``"default"``, ``"none"`` or a :class:`SensorModel`.
+    model, controller, integrator
+        Engine and settings; defaults if omitted.
+
+    Returns
+    -------
+    RunBatch
+        Measured values, noise-free ``truth`` and per-run metadata.
+    """
+    if not scenarios:
+        raise ConfigError("scenarios must hold at least one Scenario; got none")
+    eng = model if model is not None else _default_model()
+    ctl = controller or ControllerSettings()
+    itg = integrator or IntegratorSettings()
+    sensors = _noise_model(noise)
+    dt = check_positive("dt", dt)
+    profiles = [resolve_profile(s.profile, s.power, s.mr, duration) for s in scenarios]
+    if duration is None:
+        lengths = {_default_length(p) for p in profiles}
+        if len(lengths) != 1:
+            raise ConfigError(
+                f"scenarios have different profile lengths {sorted(lengths)}; give duration"
+            )
+        duration = lengths.pop()
+    n_samples = check_sample_grid(duration, dt)
+    modes: list[Mode] = []
+    for s, p in zip(scenarios, profiles, strict=True):
+        m = s.mode or ("open" if isinstance(p, CommandHistory) else "replay")
+        if (m == "open") != isinstance(p, CommandHistory):
+            raise ConfigError(
+                f"mode {m!r} does not fit a {type(p).__name__}: command histories run 'open', "
+                "request profiles 'replay' or 'closed'"
+            )
+        modes.append(m)
+    need_ctl = any(m != "open" for m in modes)
+    dt_tick, tps = _ticks(dt, n_samples, ctl, need_ctl)
+    n_ticks = n_samples * tps
+    t_tick = np.arange(n_ticks) * dt_tick
+
+    r = len(scenarios)
+    cmds = np.zeros((r, n_ticks, 2))
+    refs = np.zeros((r, n_ticks, 2))
+    x0 = np.empty((r, L.N_STATE))
+    fv = np.stack([fault_vector(s.faults) for s in scenarios])
+    for i, (p, m) in enumerate(zip(profiles, modes, strict=True)):
+        if isinstance(p, CommandHistory):
+            cmds[i] = p.on_grid(dt_tick, n_ticks)
+        elif m == "replay":
+            cmds[i] = nominal_commands(eng, p, dt_tick, n_ticks, ctl, itg)
+        else:
+            pw, mr = p.at(t_tick)
+            refs[i] = np.stack([pw / 100.0, mr], axis=1)
+            x0[i] = trim(eng, float(pw[0]), float(mr[0])).state
+            continue
+        x0[i] = _steady_cached(eng, float(cmds[i, 0, 0]), float(cmds[i, 0, 1]))
+
+    out_x = np.empty((r, n_samples, L.N_STATE))
+    out_aux = np.empty((r, n_samples, L.N_AUX))
+    for closed in (False, True):
+        sel = np.array([(m == "closed") == closed for m in modes])
+        if not sel.any():
+            continue
+        ox, oa, oc = _run_kernel(
+            eng, x0[sel], cmds[sel], refs[sel], closed, fv[sel], dt_tick, tps, n_samples, ctl, itg
+        )
+        out_x[sel], out_aux[sel], cmds[sel] = ox, oa, oc
+
+    t_s = np.arange(n_samples) * dt
+    truth = np.empty((r, n_samples, len(COLUMNS)))
+    truth[:, :, :2] = cmds[:, ::tps, :]
+    truth[:, :, 2:] = out_aux[:, :, _AUX_INDEX]
+    values = np.empty_like(truth)
+    metas = []
+    for i, s in enumerate(scenarios):
+        rng = np.random.default_rng(s.seed)
+        values[i] = sensors.apply(t_s, truth[i], COLUMNS, s.faults, rng)
+        metas.append(
+            _meta(s, profiles[i], modes[i], t_tick, cmds[i], dt, duration, sensors, eng, itg)
+        )
+    return RunBatch(t_s, values, COLUMNS, UNITS, tuple(metas), truth)
+
+
+def simulate(
+    profile: ProfileLike = "paper",
+    faults: Sequence[str | Fault] | str | Fault | None = (),
+    *,
+    mode: Mode | None = None,
+    power: float | None = None,
+    mr: float | None = None,
+    duration: float | None = None,
+    dt: float = 0.04,
+    noise: str | SensorModel | None = "default",
+    seed: int | None = 0,
+    model: EngineModel | None = None,
+    controller: ControllerSettings | None = None,
+    integrator: IntegratorSettings | None = None,
+) -> Run:
+    """Simulate one run.
+
+    Examples
+    --------
+    >>> from ssme_detect.engine import simulate
+    >>> run = simulate("paper", ["opov-stuck:47.5"], noise="none")
+    >>> run.n_samples, run.meta["faults"][0]["spec"]
+    (200, 'opov-stuck:47.5')
+    """
+    sc = Scenario(
+        profile=profile, faults=parse_faults(faults), seed=seed, mode=mode, power=power, mr=mr
+    )
+    return simulate_batch(
+        [sc],
+        duration=duration,
+        dt=dt,
+        noise=noise,
+        model=model,
+        controller=controller,
+        integrator=integrator,
+    )[0]
+
+
+def _default_length(p: RequestProfile | CommandHistory) -> float:
+    if isinstance(p, RequestProfile):
+        return p.duration
+    if p.t_s.size > 1:
+        return float(p.t_s[-1] + (p.t_s[-1] - p.t_s[-2]))
+    raise ConfigError("a one-row command history needs an explicit duration")
+
+
+@lru_cache(maxsize=1)
+def _default_model() -> EngineModel:
+    return EngineModel()
+
+
+@lru_cache(maxsize=256)
+def _steady_cached_inner(model: EngineModel, o: float, f: float) -> np.ndarray:
+    x = steady_state(model, o, f)
+    x.setflags(write=False)
+    return x
+
+
+def _steady_cached(model: EngineModel, o: float, f: float) -> np.ndarray:
+    return _steady_cached_inner(model, round(o, 12), round(f, 12))
+
+
+def _meta(
+    s: Scenario,
+    p: RequestProfile | CommandHistory,
+    mode: Mode,
+    t_tick: np.ndarray,
+    cmds: np.ndarray,
+    dt: float,
+    duration: float,
+    sensors: SensorModel,
+    model: EngineModel,
+    itg: IntegratorSettings,
+) -> dict[str, Any]:
+    faults = []
+    for f in s.faults:
+        col = 0 if f.mode.startswith("opov") else 1
+        faults.append(
+            {
+                "spec": f.spec,
+                "mode": f.mode,
+                "args": list(f.args),
+                "channel": f.channel,
+                "onset_s": f.onset_s,
+                "bind_s": bind_time(f, t_tick, cmds[:, col]),
+            }
+        )
+    return {
+        "profile": p.name,
+        "mode": mode,
+        "label": s.label,
+        "faults": faults,
+        "seed": s.seed,
+        "dt_s": dt,
+        "duration_s": duration,
+        "sensors": sensors.to_dict(),
+        "integrator": {"max_step_s": itg.max_step_s, "jac_every": itg.jac_every},
+        "params": model.params.to_dict() if model.params != _default_model().params else "default",
+    }

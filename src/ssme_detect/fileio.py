@@ -1,0 +1,111 @@
+"""Safe file output: atomic writes and strict JSON with provenance.
+
+Every file the package writes goes through :func:`atomic_write`: the content is written
+to a temporary file in the destination's folder and moved into place only once it is
+complete, so a failure never leaves a half-written file behind.
+
+JSON is strict: NaN and infinities become ``null`` (never the non-standard ``NaN``),
+numpy scalars and arrays become plain numbers and lists. :func:`provenance` gives the
+block every CLI result carries: package version, command, seed and a hash of the
+configuration.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import hashlib
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from ._version import __version__
+from .errors import ConfigError
+
+__all__ = ["atomic_write", "config_hash", "provenance", "to_jsonable", "write_json"]
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert ``obj`` to plain JSON types; non-finite floats become ``None``."""
+    if isinstance(obj, Mapping):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, bool | np.bool_):
+        return bool(obj)
+    if isinstance(obj, int | np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"cannot write {type(obj).__name__} to JSON")
+
+
+def config_hash(config: Mapping[str, Any]) -> str:
+    """SHA-256 (hex, first 16 characters) of the canonical JSON of ``config``."""
+    text = json.dumps(to_jsonable(config), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def provenance(
+    config: Mapping[str, Any], seed: int | None = None, command: str | None = None
+) -> dict[str, Any]:
+    """The provenance block: version, command line, seed, configuration and its hash."""
+    return {
+        "package": "ssme-detect",
+        "version": __version__,
+        "command": command
+        if command is not None
+        else " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "seed": seed,
+        "config": to_jsonable(config),
+        "config_hash": config_hash(config),
+        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    }
+
+
+@contextlib.contextmanager
+def _temp_beside(path: Path, mode: str) -> Iterator[IO[Any]]:
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ConfigError(f"output folder {str(parent)!r} does not exist (for {str(path)!r})")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
+    try:
+        with os.fdopen(fd, mode) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write(
+    path: str | Path, write: Callable[[IO[Any]], object], *, binary: bool = False
+) -> Path:
+    """Call ``write(fh)`` on a temporary file and move it to ``path`` when it succeeds."""
+    p = Path(path)
+    with _temp_beside(p, "wb" if binary else "w") as fh:
+        write(fh)
+    return p
+
+
+def write_json(path: str | Path, payload: Mapping[str, Any]) -> Path:
+    """Write ``payload`` as strict, indented JSON, atomically."""
+    text = json.dumps(to_jsonable(payload), indent=2, allow_nan=False, sort_keys=False)
+    return atomic_write(path, lambda fh: fh.write(text + "\n"))

@@ -1,0 +1,56 @@
+"""Matplotlib figures (non-interactive backend; every function saves a PNG atomically)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from .data import Run
+from .fileio import atomic_write
+
+__all__ = ["plot_runs"]
+
+_PANELS = (
+    ("pc_psia", "Pc [psia]"),
+    ("mr", "MR [-]"),
+    ("s_hpft_rpm", "HPFT speed [rpm]"),
+    ("s_hpot_rpm", "HPOT speed [rpm]"),
+    ("opov_pos_deg", "OPOV position [deg]"),
+    ("fpov_pos_deg", "FPOV position [deg]"),
+)
+
+
+def plot_runs(
+    runs: Sequence[Run],
+    labels: Sequence[str],
+    path: str | Path,
+    title: str = "",
+    truth: bool = True,
+) -> Path:
+    """Plot the paper's four outputs and both valve positions for several runs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True, constrained_layout=True)
+    for ax, (name, ylabel) in zip(axes.ravel(), _PANELS, strict=True):
+        for run, label in zip(runs, labels, strict=True):
+            y = run.true(name) if truth else run[name]
+            ax.plot(
+                run.t_s,
+                y,
+                lw=1.0 if label != "nominal" else 1.8,
+                color="k" if label == "nominal" else None,
+                label=label,
+            )
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    if title:
+        fig.suptitle(title)
+    out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
+    plt.close(fig)
+    return out
