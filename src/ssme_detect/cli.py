@@ -21,6 +21,8 @@ from .errors import SSMEDetectError
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
+    rich_markup_mode=None,
+    pretty_exceptions_enable=False,
     help="Model-based fault detection and diagnosis for the Space Shuttle Main Engine.",
 )
 
@@ -45,13 +47,22 @@ def _console() -> Any:
     return Console()
 
 
-@app.callback()
-def _main(
-    version: Annotated[bool, typer.Option("--version", help="Print the version and exit.")] = False,
-) -> None:
-    if version:
+def _print_version(value: bool) -> None:
+    if value:
         typer.echo(__version__)
         raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", help="Print the version and exit.", is_eager=True, callback=_print_version
+        ),
+    ] = False,
+) -> None:
+    """Model-based fault detection and diagnosis for the Space Shuttle Main Engine."""
 
 
 @app.command()
@@ -285,21 +296,14 @@ def demo(
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning package errors into one-line messages."""
     try:
-        app(args=argv, standalone_mode=False)
+        # standalone mode: click reports usage errors itself and exits with status 2
+        app(args=argv, standalone_mode=True, prog_name="ssme-detect")
     except SSMEDetectError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except typer.Exit as exc:
-        return int(exc.exit_code or 0)
-    except typer.Abort:
-        return 1
-    except Exception as exc:  # click usage errors
-        import click
-
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            return exc.exit_code
-        raise
+    except SystemExit as exc:
+        code = exc.code
+        return code if isinstance(code, int) else (0 if code is None else 1)
     return 0
 
 

@@ -18,6 +18,7 @@ import hashlib
 import json
 import math
 import os
+import stat
 import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
@@ -77,6 +78,15 @@ def provenance(
     }
 
 
+def _target_mode(path: Path) -> int:
+    try:
+        return stat.S_IMODE(path.stat().st_mode)
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 @contextlib.contextmanager
 def _temp_beside(path: Path, mode: str) -> Iterator[IO[Any]]:
     parent = path.parent if str(path.parent) else Path(".")
@@ -88,6 +98,9 @@ def _temp_beside(path: Path, mode: str) -> Iterator[IO[Any]]:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
+        # mkstemp makes the file 0600; give it the mode a plain open() would (or keep
+        # the mode of the file it replaces)
+        os.chmod(tmp, _target_mode(path))
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

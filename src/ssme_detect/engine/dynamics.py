@@ -59,16 +59,16 @@ _CS = 4
 
 @njit(cache=True)
 def effective_commands(
-    t: float, cmd_o: float, cmd_f: float, fault: np.ndarray
+    t: float, t_sw: float, cmd_o: float, cmd_f: float, fault: np.ndarray
 ) -> tuple[float, float]:
     """Valve commands after drift and stuck-valve faults, clipped to the valve travel."""
-    if t >= fault[L.F_OPOV_DRIFT_T]:
-        cmd_o += fault[L.F_OPOV_DRIFT] * (t - fault[L.F_OPOV_DRIFT_T])
-    if t >= fault[L.F_FPOV_DRIFT_T]:
-        cmd_f += fault[L.F_FPOV_DRIFT] * (t - fault[L.F_FPOV_DRIFT_T])
-    if t >= fault[L.F_OPOV_STUCK_T] and cmd_o > fault[L.F_OPOV_STUCK]:
+    if t_sw >= fault[L.F_OPOV_DRIFT_T]:
+        cmd_o += fault[L.F_OPOV_DRIFT] * max(t - fault[L.F_OPOV_DRIFT_T], 0.0)
+    if t_sw >= fault[L.F_FPOV_DRIFT_T]:
+        cmd_f += fault[L.F_FPOV_DRIFT] * max(t - fault[L.F_FPOV_DRIFT_T], 0.0)
+    if t_sw >= fault[L.F_OPOV_STUCK_T] and cmd_o > fault[L.F_OPOV_STUCK]:
         cmd_o = fault[L.F_OPOV_STUCK]
-    if t >= fault[L.F_FPOV_STUCK_T] and cmd_f > fault[L.F_FPOV_STUCK]:
+    if t_sw >= fault[L.F_FPOV_STUCK_T] and cmd_f > fault[L.F_FPOV_STUCK]:
         cmd_f = fault[L.F_FPOV_STUCK]
     return cmd_o, cmd_f
 
@@ -103,6 +103,7 @@ def ccv_schedule(p_c: float, c: np.ndarray) -> float:
 def rhs(
     x: np.ndarray,
     t: float,
+    t_sw: float,
     cmd_o: float,
     cmd_f: float,
     c: np.ndarray,
@@ -117,6 +118,10 @@ def rhs(
 ) -> int:
     """Evaluate the state derivative ``xdot`` (and, if ``want_aux``, the outputs ``aux``).
 
+    ``t`` is the time of the evaluation (drift ramps use it) and ``t_sw`` the time at
+    which faults are switched on (``t >= onset``); the integrator holds ``t_sw`` at the
+    middle of each step, so a fault switches at a step boundary and an onset on a
+    boundary acts from that step exactly, whatever the rounding of the stage times.
     ``scratch`` carries the warm start of the liquid network between calls and ``wk``
     is a work array of at least ``N_WORK`` floats. Returns 0 on success, 1 if the
     liquid network did not converge.
@@ -133,10 +138,10 @@ def rhs(
 
     a_o = valve_area(th_o, c[L.C_A_OPOV], c[L.C_TH_OPOV_D], c[L.C_VALVE_K])
     a_f = valve_area(th_f, c[L.C_A_FPOV], c[L.C_TH_FPOV_D], c[L.C_VALVE_K])
-    leak_o = c[L.C_A_LEAK_O] * fault[L.F_OX_LEAK] if t >= fault[L.F_OX_LEAK_T] else 0.0
-    leak_f = c[L.C_A_LEAK_F] * fault[L.F_FUEL_LEAK] if t >= fault[L.F_FUEL_LEAK_T] else 0.0
-    loss_f = fault[L.F_HPFT_EFF] if t >= fault[L.F_HPFT_EFF_T] else 0.0
-    loss_o = fault[L.F_HPOT_EFF] if t >= fault[L.F_HPOT_EFF_T] else 0.0
+    leak_o = c[L.C_A_LEAK_O] * fault[L.F_OX_LEAK] if t_sw >= fault[L.F_OX_LEAK_T] else 0.0
+    leak_f = c[L.C_A_LEAK_F] * fault[L.F_FUEL_LEAK] if t_sw >= fault[L.F_FUEL_LEAK_T] else 0.0
+    loss_f = fault[L.F_HPFT_EFF] if t_sw >= fault[L.F_HPFT_EFF_T] else 0.0
+    loss_o = fault[L.F_HPOT_EFF] if t_sw >= fault[L.F_HPOT_EFF_T] else 0.0
 
     ox = wk[0:9]
     fu = wk[9:16]
@@ -253,14 +258,18 @@ def rhs(
     xdot[L.X_PHGM] = g_hgm * rm * t_hgm / c[L.C_V_HGM] * (m_hin - m_hg)
     xdot[L.X_PC] = g_c * r_c * t_c / c[L.C_V_MCC] * (ox_in + fu_in - m_noz)
 
-    ce_o, ce_f = effective_commands(t, cmd_o, cmd_f, fault)
+    ce_o, ce_f = effective_commands(t, t_sw, cmd_o, cmd_f, fault)
     vmax = c[L.C_VALVE_MAX]
     ce_o = min(max(ce_o, 0.0), vmax)
     ce_f = min(max(ce_f, 0.0), vmax)
     tau = c[L.C_ACT_TAU]
     rate = c[L.C_ACT_RATE]
-    xdot[L.X_OPOV] = 0.0 if t >= fault[L.F_OPOV_FROZEN_T] else actuator_rate(ce_o, th_o, tau, rate)
-    xdot[L.X_FPOV] = 0.0 if t >= fault[L.F_FPOV_FROZEN_T] else actuator_rate(ce_f, th_f, tau, rate)
+    xdot[L.X_OPOV] = (
+        0.0 if t_sw >= fault[L.F_OPOV_FROZEN_T] else actuator_rate(ce_o, th_o, tau, rate)
+    )
+    xdot[L.X_FPOV] = (
+        0.0 if t_sw >= fault[L.F_FPOV_FROZEN_T] else actuator_rate(ce_f, th_f, tau, rate)
+    )
     xdot[L.X_CCV] = actuator_rate(ccv_schedule(p_c, c), ccv, c[L.C_CCV_TAU], c[L.C_CCV_RATE])
 
     if want_aux:

@@ -307,9 +307,9 @@ def fault_vector(faults: Sequence[Fault]) -> np.ndarray:
 def bind_time(fault: Fault, t_cmd: np.ndarray, cmd_deg: np.ndarray) -> float | None:
     """Time [s] at which a fault starts to act on the engine, or None if it never does.
 
-    For a stuck valve this is the first command tick at or after the onset whose command
-    exceeds the severity (the onset itself if the command is already above it); every
-    other fault acts from its onset.
+    For a stuck valve this is the first time at or after the onset at which the command
+    in force exceeds the severity (the onset itself if the command in force then is
+    already above it); every other fault acts from its onset.
 
     Parameters
     ----------
@@ -321,7 +321,9 @@ def bind_time(fault: Fault, t_cmd: np.ndarray, cmd_deg: np.ndarray) -> float | N
     if not fault.mode.endswith("-stuck"):
         return fault.onset_s
     sev = fault.args[0]
-    hit = np.nonzero((t_cmd >= fault.onset_s - 1e-12) & (cmd_deg > sev))[0]
+    # the command in force at the onset is that of the last tick at or before it
+    first = max(int(np.searchsorted(t_cmd, fault.onset_s + 1e-12, side="right")) - 1, 0)
+    hit = np.nonzero(cmd_deg[first:] > sev)[0]
     if hit.size == 0:
         return None
-    return max(float(t_cmd[hit[0]]), fault.onset_s)
+    return max(float(t_cmd[first + hit[0]]), fault.onset_s)

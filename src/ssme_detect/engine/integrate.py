@@ -185,7 +185,20 @@ def _run_one(
         need_aux = closed or (k % ticks_per_sample == 0)
         if need_aux:
             st = rhs(
-                x, t, cmds[r, k, 0], cmds[r, k, 1], c, fault, props, tg, scratch, wk, f0, aux, True
+                x,
+                t,
+                t + 0.5 * h,
+                cmds[r, k, 0],
+                cmds[r, k, 1],
+                c,
+                fault,
+                props,
+                tg,
+                scratch,
+                wk,
+                f0,
+                aux,
+                True,
             )
             if st != 0:
                 status[r, 0] = STATUS_NETWORK
@@ -216,7 +229,8 @@ def _run_one(
                 out_aux[r, s, i] = aux[i]
         for m in range(n_sub):
             tt = t + m * h
-            st = rhs(x, tt, cmd_o, cmd_f, c, fault, props, tg, scratch, wk, f0, aux, False)
+            tsw = tt + 0.5 * h
+            st = rhs(x, tt, tsw, cmd_o, cmd_f, c, fault, props, tg, scratch, wk, f0, aux, False)
             if step % jac_every == 0:
                 for j in range(n):
                     d = 1e-7 * max(abs(x[j]), scale[j])
@@ -224,7 +238,7 @@ def _run_one(
                         xs[i] = x[i]
                     xs[j] += d
                     st |= rhs(
-                        xs, tt, cmd_o, cmd_f, c, fault, props, tg, scratch, wk, fs, aux, False
+                        xs, tt, tsw, cmd_o, cmd_f, c, fault, props, tg, scratch, wk, fs, aux, False
                     )
                     for i in range(n):
                         jac[i, j] = (fs[i] - f0[i]) / d
@@ -238,7 +252,9 @@ def _run_one(
             _lu_solve(w, piv, k1)
             for i in range(n):
                 xs[i] = x[i] + h * k1[i]
-            st |= rhs(xs, tt + h, cmd_o, cmd_f, c, fault, props, tg, scratch, wk, f1, aux, False)
+            st |= rhs(
+                xs, tt + h, tsw, cmd_o, cmd_f, c, fault, props, tg, scratch, wk, f1, aux, False
+            )
             for i in range(n):
                 k2[i] = f1[i] - 2.0 * k1[i]
             _lu_solve(w, piv, k2)

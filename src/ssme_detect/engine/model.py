@@ -100,6 +100,7 @@ class EngineModel:
         st = rhs(
             x,
             float(t),
+            float(t),
             float(cmd[0]),
             float(cmd[1]),
             self.coef,

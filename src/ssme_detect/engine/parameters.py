@@ -320,7 +320,7 @@ def _calibrate_cached(p: EngineParameters, tab: ThermoTable) -> Calibration:
     c[L.C_A_FOPB] = cda(f_opb, rho_f, p_fm - p_opb)
     c[L.C_A_FMCC] = cda(f_mcc, rho_f, p_fm - p_c)
     c[L.C_A_LEAK_F] = _cda(m_fu, rho_f, p_fd - c[L.C_P_AMB])
-    c[L.C_A_LEAK_O] = _cda(m_ox, rho_o, p_od - c[L.C_P_AMB])
+    c[L.C_A_LEAK_O] = _cda(m_om, rho_o, p_od - c[L.C_P_AMB])
 
     # turbines: Stodola constants with the kernel's own (regularised) law
     def stodola(m: float, p_in: float, r_gas: float, t_in: float) -> float:

@@ -205,7 +205,8 @@ class CommandHistory:
         try:
             df = pd.read_csv(p)
         except Exception as exc:  # pandas raises many types on malformed CSV
-            raise DataError(f"inputs file {str(p)!r} is not a readable CSV: {exc}") from None
+            why = " ".join(str(exc).split())  # pandas' message may span lines
+            raise DataError(f"inputs file {str(p)!r} is not a readable CSV: {why}") from None
         need = ("t_s", "opov_cmd_deg", "fpov_cmd_deg")
         missing = [c for c in need if c not in df.columns]
         if missing:

@@ -1,0 +1,129 @@
+"""Generate the tables in docs/engine.md from the code, or check that they are current.
+
+Every number in the engine docs comes from here: the parameter table (with sources),
+the calibration against published figures, the time constants and the step responses.
+``python scripts/docs_tables.py --write`` rewrites the blocks between
+``<!-- BEGIN name -->`` and ``<!-- END name -->`` markers; ``--check`` (and the test
+``tests/test_docs.py``) fails if any block differs from what the code gives now.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "engine.md"
+
+
+def _fmt(v: float) -> str:
+    return f"{v:,.4g}" if abs(v) < 1e4 else f"{v:,.0f}"
+
+
+def parameters() -> str:
+    from ssme_detect.engine import parameter_table
+
+    rows = ["| parameter | value | unit | source |", "|---|---|---|---|"]
+    for r in parameter_table():
+        rows.append(f"| `{r['name']}` | {r['value']:g} | {r['unit']} | {r['source']} |")
+    return "\n".join(rows)
+
+
+def calibration() -> str:
+    from ssme_detect.engine import EngineModel, trim
+
+    model = EngineModel()
+    o = trim(model, 104.5, 6.03).outputs
+    pub = [
+        ("chamber pressure Pc [psia]", "pc_psia", 2870.0, 0.05),
+        ("HPFTP speed [rpm]", "s_hpft_rpm", 34360.0, 0.05),
+        ("HPOTP speed [rpm]", "s_hpot_rpm", 22220.0, 0.05),
+        ("FPB pressure [psia]", "p_fpb_psia", 4793.0, 0.05),
+        ("OPB pressure [psia]", "p_opb_psia", 4812.0, 0.05),
+        ("total flow [lb/s]", "flow_total_lbs", 1085.0, 0.05),
+        ("FPB temperature [K]", "t_fpb_k", 983.0, 0.10),
+        ("OPB temperature [K]", "t_opb_k", 739.0, 0.10),
+        ("HPFT turbine power [hp]", "power_hpft_hp", 63080.0, 0.10),
+        ("HPOT turbine power [hp]", "power_hpot_hp", 22880.0, 0.10),
+    ]
+    rows = ["| quantity | published | model | error | tolerance |", "|---|---|---|---|---|"]
+    for label, key, value, tol in pub:
+        m = o[key]
+        err = round(100 * (m / value - 1), 1) + 0.0  # no "-0.0%"
+        rows.append(f"| {label} | {_fmt(value)} | {_fmt(m)} | {err:+.1f}% | {100 * tol:.0f}% |")
+    d = model.calibration.design
+    rows.append("")
+    rows.append(
+        f"Derived at the design point: fuel {d['fuel_flow_lbs']:.1f} lb/s, oxidizer "
+        f"{d['ox_flow_lbs']:.1f} lb/s, LPOTP drive recirculation {d['recirculation_lbs']:.1f} "
+        f"lb/s; FPB fuel {d['fpb_fuel_lbs']:.1f}, OPB fuel {d['opb_fuel_lbs']:.1f}, fuel "
+        f"bypass to the chamber {d['mcc_fuel_bypass_lbs']:.1f} lb/s; turbine efficiency "
+        f"{d['eta_hpft']:.3f} (both); hot-gas manifold {d['p_hgm_psia']:.0f} psia and "
+        f"{d['t_hgm_k']:.0f} K; c* {d['cstar_m_s']:.0f} m/s; throat area (times c* "
+        f"efficiency) {d['throat_area_m2']:.4f} m^2."
+    )
+    return "\n".join(rows)
+
+
+def dynamics() -> str:
+    from ssme_detect.engine import EngineModel, linearize, step_response
+
+    model = EngineModel()
+    lines = []
+    for power, mr in ((104.5, 6.03), (70.0, 6.0)):
+        tau = linearize(model, power, mr).time_constants()
+        lines.append(
+            f"At {power:g}% and MR {mr:g}, the time constants of the linearised model are "
+            + ", ".join(f"{1000 * t:.1f}" for t in tau)
+            + " ms."
+        )
+        lines.append("")
+        lines.append("| step of 0.5 deg | output | gain per deg | time to 63% [s] |")
+        lines.append("|---|---|---|---|")
+        for valve in ("opov", "fpov"):
+            s = step_response(model, power, mr, valve)
+            for k in s.gain:
+                lines.append(f"| {valve.upper()} | `{k}` | {s.gain[k]:+.4g} | {s.t63_s[k]:.3f} |")
+        lines.append("")
+    return "\n".join(lines).rstrip()
+
+
+BLOCKS: dict[str, Callable[[], str]] = {
+    "parameters": parameters,
+    "calibration": calibration,
+    "dynamics": dynamics,
+}
+
+
+def render(text: str) -> str:
+    """``text`` with every generated block replaced by what the code gives now."""
+    for name, fn in BLOCKS.items():
+        pat = re.compile(rf"(<!-- BEGIN {name} -->\n)(.*?)(<!-- END {name} -->)", re.S)
+        if not pat.search(text):
+            raise SystemExit(f"docs/engine.md has no block {name!r}")
+        body = fn() + "\n"
+        text = pat.sub(lambda m, body=body: m.group(1) + body + m.group(3), text)
+    return text
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    g = ap.add_mutually_exclusive_group(required=True)
+    g.add_argument("--write", action="store_true")
+    g.add_argument("--check", action="store_true")
+    args = ap.parse_args()
+    text = DOC.read_text()
+    new = render(text)
+    if args.write:
+        DOC.write_text(new)
+        return 0
+    if new != text:
+        print("docs/engine.md is out of date: run python scripts/docs_tables.py --write")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
