@@ -54,6 +54,12 @@ def calibration() -> str:
         err = round(100 * (m / value - 1), 1) + 0.0  # no "-0.0%"
         rows.append(f"| {label} | {_fmt(value)} | {_fmt(m)} | {err:+.1f}% | {100 * tol:.0f}% |")
     d = model.calibration.design
+    pc_rpl = model.pc_rpl_pa / 6894.757293168
+    rows.append("")
+    rows.append(
+        f"Chamber pressure at 100% RPL: {pc_rpl:,.0f} psia, so 109% is {1.09 * pc_rpl:,.0f} psia "
+        "(published: 2,994-3,008)."
+    )
     rows.append("")
     rows.append(
         f"Derived at the design point: fuel {d['fuel_flow_lbs']:.1f} lb/s, oxidizer "
@@ -65,6 +71,38 @@ def calibration() -> str:
         f"efficiency) {d['throat_area_m2']:.4f} m^2."
     )
     return "\n".join(rows)
+
+
+def thermo() -> str:
+    from ssme_detect.engine import load_thermo_table
+
+    t = load_thermo_table()
+    r = t.reactants
+    mr_hi = t.mr0 + t.dmr * (t.n_mr - 1)
+    p_hi = t.p0 + t.dp * (t.n_p - 1)
+    lines = [
+        f"Grid: MR {t.mr0:.2f}-{mr_hi:.2f} in steps of {t.dmr:g}, {t.p0 / 1e6:g}-{p_hi / 1e6:g} "
+        f"MPa in steps of {t.dp / 1e6:g} MPa. Reactants: oxidizer at {r['ox_inlet_t_k']:.1f} K, "
+        f"fuel at {r['fuel_inlet_t_k']:.1f} K (calibrated).",
+        "",
+        "| pump | inlet density [kg/m^3] | outlet density [kg/m^3] | "
+        "isentropic rise [J/kg] | effective density [kg/m^3] |",
+        "|---|---|---|---|---|",
+    ]
+    for name, p in t.propellants["pumps"].items():
+        lines.append(
+            f"| {name} | {p['rho_in']:.1f} | {p['rho_out']:.1f} | {p['dh_s_j_kg']:,.0f} | "
+            f"{p['rho_eff']:.1f} |"
+        )
+    mcc = t.checks["mcc"]
+    lines += [
+        "",
+        f"Main chamber at MR 6.03 and 2,870 psia: {mcc['t_k']:.0f} K, equilibrium c* "
+        f"{mcc['cstar_m_s']:.0f} m/s (ideal-gas formula with frozen gamma: "
+        f"{mcc['cstar_ideal_m_s']:.0f} m/s). Oxidizer preburner at MR 0.60 and 4,812 psia: "
+        f"{t.checks['opb']['t_k']:.1f} K (published 739 K).",
+    ]
+    return "\n".join(lines)
 
 
 def dynamics() -> str:
@@ -94,6 +132,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "parameters": parameters,
     "calibration": calibration,
     "dynamics": dynamics,
+    "thermo": thermo,
 }
 
 

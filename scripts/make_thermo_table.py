@@ -110,7 +110,8 @@ OPB_MR, OPB_P_PA, OPB_T_K = 0.60, 4812.0 * PSI, 739.0  # 871 F
 MCC_MR, MCC_P_PA = 6.03, 2870.0 * PSI
 
 # Uniform grid.
-MR_START, MR_STEP, MR_N = 0.30, 0.05, 155
+# MR 0.1 .. 16.0: wide enough for the mixture ratios that extreme faults reach
+MR_START, MR_STEP, MR_N = 0.10, 0.05, 319
 P_START, P_STEP, P_N = 2.5e6, 2.5e6, 18
 
 # Propellant / pump states.

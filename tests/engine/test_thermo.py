@@ -187,12 +187,12 @@ def test_propellants(table: ThermoTable) -> None:
 
 
 def test_table_layout(table: ThermoTable) -> None:
-    assert table.props.shape == (5, 155, 18)
+    assert table.props.shape == (5, 319, 18)
     assert table.props.dtype == np.float64
     assert table.props.flags.c_contiguous
     assert not table.props.flags.writeable
-    assert (table.n_mr, table.n_p) == (155, 18)
-    assert table.mr_grid[-1] == pytest.approx(8.0)
+    assert (table.n_mr, table.n_p) == (319, 18)
+    assert table.mr_grid[-1] == pytest.approx(16.0)
     assert table.p_grid[-1] == pytest.approx(45.0e6)
     assert load_thermo_table() is table
     assert DATA_FILE.stat().st_size < 300_000
@@ -288,7 +288,7 @@ def _missing_section(d: dict[str, Any]) -> None:
     ("mutate", "match"),
     [
         (_bad_schema, "schema must be"),
-        (_bad_shape, r"properties\['gamma'\] must have shape \(155, 18\)"),
+        (_bad_shape, r"properties\['gamma'\] must have shape \(319, 18\)"),
         (_missing_prop, "lacks 'cstar_m_s'"),
         (_bad_axis, "step > 0"),
         (_nan_value, "non-finite"),
