@@ -3,7 +3,8 @@
 Measured in one run, on the same model and the same 8 s command history (the paper
 profile's nominal 50 Hz commands, replayed open loop):
 
-* one-off compile/load time of the numba kernels (first call in this process);
+* one-off costs: a cold start in a fresh process with an empty numba cache (import,
+  compile, trim map, one run), and the first call in this process (cache load);
 * engine-seconds simulated per wall-second, for one run and for a batch of 256 runs;
 * ``solve_ivp(method="Radau")`` at rtol 1e-9 (the accuracy reference) and at rtol 1e-6,
   and the kernel's speed-up over each;
@@ -19,6 +20,9 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -49,6 +53,16 @@ def _best(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
         fn()
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+def _cold_start_s() -> float:
+    """Wall time of a fresh process that compiles every kernel (empty numba cache)."""
+    code = "from ssme_detect.engine import simulate; simulate('paper', noise='none')"
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True, env=env)
+        return time.perf_counter() - t0
 
 
 def main() -> None:
@@ -94,6 +108,7 @@ def main() -> None:
             err[name] = float(np.max(np.abs(first.true(name) - ref[:, i])) / scale)
     worst = max(err, key=err.__getitem__)
 
+    cold_s = _cold_start_s()
     result = {
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
         "settings": {
@@ -102,7 +117,8 @@ def main() -> None:
             "duration_s": DURATION,
             "batch": args.batch,
         },
-        "compile_s": compile_s,
+        "cold_start_s": cold_s,
+        "first_call_s": compile_s,
         "single_wall_s": single_s,
         "single_engine_s_per_s": DURATION / single_s,
         "batch_wall_s": batch_s,
