@@ -180,10 +180,6 @@ class Calibration:
     design: dict[str, float]
 
 
-def _cda(m: float, rho: float, dp: float) -> float:
-    return m / math.sqrt(2.0 * rho * dp)
-
-
 def calibrate(
     params: EngineParameters | None = None, table: ThermoTable | None = None
 ) -> Calibration:
@@ -314,13 +310,13 @@ def _calibrate_cached(p: EngineParameters, tab: ThermoTable) -> Calibration:
     c[L.C_TH_OPOV_D] = p.opov_design_deg
     c[L.C_TH_FPOV_D] = p.fpov_design_deg
     c[L.C_VALVE_K] = p.valve_exponent
-    c[L.C_A_COOL] = m_fu / math.sqrt(2.0 * rho_f * (p_fd - p_fm))
+    c[L.C_A_COOL] = m_fu / math.sqrt(2.0 * rho_f * (p_fd - p_fm))  # not regularised in the kernel
     c[L.C_COOL_NOZ] = p.cool_nozzle_share
     c[L.C_A_FFPB] = cda(f_fpb, rho_f, p_fm - p_fpb)
     c[L.C_A_FOPB] = cda(f_opb, rho_f, p_fm - p_opb)
     c[L.C_A_FMCC] = cda(f_mcc, rho_f, p_fm - p_c)
-    c[L.C_A_LEAK_F] = _cda(m_fu, rho_f, p_fd - c[L.C_P_AMB])
-    c[L.C_A_LEAK_O] = _cda(m_om, rho_o, p_od - c[L.C_P_AMB])
+    c[L.C_A_LEAK_F] = cda(m_fu, rho_f, p_fd - c[L.C_P_AMB])
+    c[L.C_A_LEAK_O] = cda(m_om, rho_o, p_od - c[L.C_P_AMB])
 
     # turbines: Stodola constants with the kernel's own (regularised) law
     def stodola(m: float, p_in: float, r_gas: float, t_in: float) -> float:

@@ -34,6 +34,7 @@ from . import layout as L
 from .faults import Fault, bind_time, fault_vector, parse_faults
 from .integrate import N_CTRL_HEAD, STATUS_NETWORK, feedforward, integrate_batch
 from .model import EngineModel
+from .parameters import EngineParameters
 from .profiles import CommandHistory, RequestProfile, flight_profile, paper_profile, steady_profile
 from .sensors import SensorModel
 from .trim import steady_state, trim, trim_map
@@ -524,5 +525,5 @@ def _meta(
         "duration_s": duration,
         "sensors": sensors.to_dict(),
         "integrator": {"max_step_s": itg.max_step_s, "jac_every": itg.jac_every},
-        "params": model.params.to_dict() if model.params != _default_model().params else "default",
+        "params": "default" if model.params == EngineParameters() else model.params.to_dict(),
     }
