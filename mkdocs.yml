@@ -34,6 +34,9 @@ nav:
   - The engine model: engine.md
   - Command line: cli.md
   - Architecture: architecture.md
+  - Theory:
+      - Alpha-canonical form: theory/alpha-canonical.md
   - API reference:
       - Engine: api/engine.md
+      - Identification and residuals: api/ident.md
       - Data and files: api/data.md

@@ -293,6 +293,108 @@ def demo(
     con.print(f"figure: {fig}")
 
 
+def _parse_indices(text: str) -> tuple[int, ...] | None:
+    from .errors import ConfigError
+
+    if text == "auto":
+        return None
+    try:
+        out = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(
+            f"--indices must be 'auto' or comma-separated integers like 1,1,1,1; got {text!r}"
+        ) from None
+    if any(v < 1 for v in out):
+        raise ConfigError(f"--indices must be integers >= 1; got {text!r}")
+    return out
+
+
+@app.command()
+def identify(
+    out: Annotated[
+        Path,
+        typer.Option(help="Where to write the linked model (.json; arrays go beside it as .npz)."),
+    ],
+    indices: Annotated[
+        str,
+        typer.Option(help="Observability indices, e.g. 1,1,1,1, or auto (selected from the data)."),
+    ] = "1,1,1,1",
+    figures: Annotated[
+        Path | None, typer.Option(help="Folder for the Fig. 2-3 PNGs (default: beside --out).")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the excitation.")] = 0,
+    json_path: JsonOpt = None,
+) -> None:
+    """Identify the 25 point models, link them, validate, and save the linked model."""
+    import time
+
+    from .cache import cache_dir, cache_key
+    from .engine import EngineModel, paper_profile
+    from .engine.plant import PAPER_OUTPUTS
+    from .errors import ConfigError
+    from .ident.ssme import IdentificationSettings, evaluate_on_profile, identify_ssme
+    from .plots import plot_model_comparison
+
+    if out.suffix != ".json":
+        raise ConfigError(f"--out must end in .json; got {str(out)!r}")
+    if not out.parent.exists():
+        raise ConfigError(f"--out folder {str(out.parent)!r} does not exist")
+    settings = IdentificationSettings(indices=_parse_indices(indices), seed=seed)
+    con = _console()
+    t0 = time.perf_counter()
+    model = EngineModel()
+    res = identify_ssme(settings, model, progress=lambda m: con.print(f"[dim]{m}[/dim]"))
+    fig_dir = figures if figures is not None else out.parent
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    paper = evaluate_on_profile(res.linked, paper_profile(), model, res.global_model)
+    figs = []
+    for ev, tag in ((paper, "paper"), (res.validation, "validation")):
+        for name, chans in (("fig2", (0, 1)), ("fig3", (2, 3))):
+            idx = list(chans)
+            figs.append(
+                str(
+                    plot_model_comparison(
+                        ev.t_s,
+                        ev.y[:, idx],
+                        ev.y_model[:, idx],
+                        ev.y_filter[:, idx],
+                        [PAPER_OUTPUTS[i] for i in idx],
+                        fig_dir / f"{name}_{tag}.png",
+                        title=f"linked model and filter vs the nonlinear engine ({tag} profile)",
+                    )
+                )
+            )
+    json_file, npz_file = res.linked.save(out)
+    cached = cache_dir() / (cache_key("linked", settings.to_dict()) + ".json")
+    res.linked.save(cached)
+    elapsed = time.perf_counter() - t0
+    sel = res.selection
+    result = {
+        "nrmse": res.validation.nrmse,
+        "nrmse_paper_profile": paper.nrmse,
+        "n_point_models": len(res.fits),
+        "indices": list(res.indices),
+        "selected_indices": list(sel.best) if sel is not None else None,
+        "index_scores": {",".join(map(str, k)): v for k, v in sel.scores.items()}
+        if sel is not None
+        else None,
+        "global_linear_order": res.global_model.order,
+        "global_linear_order_scores": res.global_order_scores,
+        "model_files": [str(json_file), str(npz_file)],
+        "cache": str(cached),
+        "figures": figs,
+        "elapsed_s": elapsed,
+    }
+    _emit(json_path, result, {"command": "identify", **settings.to_dict()}, seed)
+    con.print(
+        f"{len(res.fits)} point models, indices {res.indices} (data select "
+        f"{sel.best if sel else '-'}), global N4SID order {res.global_model.order}"
+    )
+    for kind, vals in res.validation.nrmse.items():
+        con.print(f"  NRMSE {kind:14s} " + "  ".join(f"{k} {v:.4f}" for k, v in vals.items()))
+    con.print(f"saved {json_file} and {npz_file} in {elapsed:.1f} s")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning package errors into one-line messages."""
     try:

@@ -8,7 +8,7 @@ from pathlib import Path
 from .data import Run
 from .fileio import atomic_write
 
-__all__ = ["plot_runs"]
+__all__ = ["plot_model_comparison", "plot_runs"]
 
 _PANELS = (
     ("pc_psia", "Pc [psia]"),
@@ -49,6 +49,46 @@ def plot_runs(
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=7, ncol=2)
+    if title:
+        fig.suptitle(title)
+    out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
+    plt.close(fig)
+    return out
+
+
+def plot_model_comparison(
+    t_s: object,
+    y: object,
+    y_model: object,
+    y_filter: object,
+    outputs: Sequence[str],
+    path: str | Path,
+    title: str = "",
+    y_global: object | None = None,
+) -> Path:
+    """Figs. 2-3 of the paper: nonlinear simulation, linked model and filter, per output."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    t = np.asarray(t_s)
+    arrs = [np.asarray(a) for a in (y, y_model, y_filter)]
+    fig, axes = plt.subplots(
+        len(outputs), 1, figsize=(8, 2.4 * len(outputs)), sharex=True, constrained_layout=True
+    )
+    axes = np.atleast_1d(axes)
+    for i, (ax, name) in enumerate(zip(axes, outputs, strict=True)):
+        ax.plot(t, arrs[0][:, i], "k", lw=1.6, label="nonlinear simulation")
+        ax.plot(t, arrs[1][:, i], "C0--", lw=1.2, label="linked model (eqs. 9-10)")
+        ax.plot(t, arrs[2][:, i], "C1:", lw=1.2, label="filter (eqs. 7-8)")
+        if y_global is not None:
+            ax.plot(t, np.asarray(y_global)[:, i], "C2-.", lw=0.9, label="global linear (N4SID)")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("t [s]")
     if title:
         fig.suptitle(title)
     out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)

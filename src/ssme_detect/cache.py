@@ -1,0 +1,31 @@
+"""An on-disk cache for expensive results that later commands reuse (the linked model).
+
+The cache lives in ``$SSME_DETECT_CACHE`` or, by default, ``~/.cache/ssme-detect``.
+Entries are keyed by a hash of the settings that produced them and the package version,
+so a change of either misses the cache instead of returning a stale result.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from ._version import __version__
+from .fileio import config_hash
+
+__all__ = ["cache_dir", "cache_key"]
+
+
+def cache_dir() -> Path:
+    """The cache folder (created on first use)."""
+    root = os.environ.get("SSME_DETECT_CACHE")
+    path = Path(root) if root else Path.home() / ".cache" / "ssme-detect"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def cache_key(kind: str, settings: Mapping[str, Any]) -> str:
+    """File-name-safe key for ``kind`` produced with ``settings`` by this version."""
+    return f"{kind}-{config_hash({'version': __version__, **settings})}"

@@ -1,0 +1,411 @@
+r"""The linked quasilinear model: point-model parameters regressed on the operating point.
+
+Duyar & Merrill identify linear point models at 25 operating points and link them into
+one quasilinear model "valid within its full range of operation" by regressing the
+point models' parameters on the parameters that determine the nominal operating
+condition, the chamber pressure and the mixture ratio. Here every free parameter
+:math:`\theta_k` of the alpha-canonical structure, and every trim value
+:math:`y_0, u_0`, is a polynomial in the normalised schedule
+:math:`s = ((P - P_c)/P_s,\ (M - M_c)/M_s)`:
+
+.. math::  \theta_k(s) = \sum_{(a,b) \in T_k} \beta_{k,ab}\, s_1^a s_2^b,
+           \qquad a + b \le d_\max,
+
+with the terms :math:`T_k` of each quantity chosen by forward selection on the
+leave-one-out prediction error (PRESS, exact from the hat matrix of the OLS fit,
+statsmodels). The schedule is the *requested* Pc and MR (the reference), which a fault
+does not contaminate.
+
+A :class:`LinkedModel` evaluated at one operating point is an
+:class:`~ssme_detect.ident.alpha.AlphaModel`; evaluated along a schedule it gives the
+residual generators (:mod:`ssme_detect.residuals`) their matrices at every sample.
+Saved models are JSON (``<name>.json``: structure, terms, diagnostics, schema version,
+SHA-256 of the arrays) plus the coefficient arrays beside it (``<name>.npz``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError, DataError, describe
+from ..fileio import atomic_write, to_jsonable
+from .alpha import AlphaModel, AlphaStructure
+from .fit import AlphaFit
+from .schedule import ScheduledMatrices
+
+__all__ = [
+    "SCHEMA",
+    "ExtrapolationWarning",
+    "LinkedModel",
+    "OperatingPoint",
+    "link_point_models",
+]
+
+SCHEMA = "ssme-detect/linked-model/1"
+
+
+class ExtrapolationWarning(UserWarning):
+    """The linked model was evaluated outside the hull of its operating points."""
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """An operating point: schedule values and the trim of inputs and outputs."""
+
+    schedule: tuple[float, ...]
+    u0: np.ndarray
+    y0: np.ndarray
+
+
+def _exponents(max_degree: int) -> np.ndarray:
+    return np.array([(a, d - a) for d in range(max_degree + 1) for a in range(d, -1, -1)])
+
+
+def _features(s: np.ndarray, exps: np.ndarray) -> np.ndarray:
+    return np.prod(s[..., None, :] ** exps, axis=-1)
+
+
+def _press(x: np.ndarray, y: np.ndarray) -> float:
+    """Leave-one-out prediction error sum of squares of the OLS fit of y on x."""
+    import statsmodels.api as sm
+
+    res = sm.OLS(y, x).fit()
+    h = res.get_influence().hat_matrix_diag
+    e = res.resid / np.maximum(1.0 - h, 1e-12)
+    return float(np.sum(e * e))
+
+
+def _select_terms(feats: np.ndarray, y: np.ndarray, max_terms: int) -> list[int]:
+    """Forward selection of columns of ``feats`` (column 0 always in) on PRESS."""
+    chosen = [0]
+    best = _press(feats[:, chosen], y)
+    remaining = list(range(1, feats.shape[1]))
+    while remaining and len(chosen) < max_terms:
+        scores = [(_press(feats[:, [*chosen, j]], y), j) for j in remaining]
+        score, j = min(scores)
+        if score >= best * (1.0 - 1e-9):
+            break
+        best = score
+        chosen.append(j)
+        remaining.remove(j)
+    return sorted(chosen)
+
+
+@dataclass(frozen=True, eq=False)
+class LinkedModel:
+    """Point-model parameters and trims as polynomials of the schedule.
+
+    Attributes
+    ----------
+    structure
+        The common alpha-canonical structure of the point models.
+    dt
+        Sample interval [s].
+    schedule_names, input_names, output_names
+        Names of the schedule variables, inputs and outputs.
+    center, scale
+        Normalisation of the schedule, :math:`s = (r - c)/s`.
+    exponents
+        ``(n_terms, n_schedule)`` exponents of the candidate monomials.
+    coef
+        ``(n_quantities, n_terms)`` coefficients (zero for unselected terms); quantities
+        are the free parameters (``AlphaModel.params`` order), then ``y0``, then ``u0``.
+    hull_lo, hull_hi
+        Box of the operating points; evaluation outside it warns.
+    diagnostics
+        Per quantity: name, selected terms, R^2, adjusted R^2, LOO RMSE, residual std and
+        the Jarque-Bera p-value of the residuals.
+    """
+
+    structure: AlphaStructure
+    dt: float
+    schedule_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    center: np.ndarray
+    scale: np.ndarray
+    exponents: np.ndarray
+    coef: np.ndarray
+    hull_lo: np.ndarray
+    hull_hi: np.ndarray
+    diagnostics: tuple[dict[str, Any], ...] = field(default=())
+
+    # -- ScheduledModel interface -------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        """Number of states ``n``."""
+        return self.structure.n
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs ``p``."""
+        return self.structure.p
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs ``m``."""
+        return self.structure.m
+
+    @property
+    def needs_schedule(self) -> bool:
+        """A linked model needs the schedule at every sample."""
+        return True
+
+    def quantities(self, r: np.ndarray) -> np.ndarray:
+        """All regressed quantities at schedule values ``r`` ``(..., n_schedule)``."""
+        r = np.asarray(r, dtype=np.float64)
+        if r.shape[-1] != len(self.schedule_names):
+            raise DataError(
+                f"r must end with {len(self.schedule_names)} schedule values "
+                f"({', '.join(self.schedule_names)}); got {describe(r)}"
+            )
+        tol = 1e-6 * (self.hull_hi - self.hull_lo)
+        if np.any(r < self.hull_lo - tol) or np.any(r > self.hull_hi + tol):
+            box = ", ".join(
+                f"{n} in [{a:g}, {b:g}]"
+                for n, a, b in zip(self.schedule_names, self.hull_lo, self.hull_hi, strict=True)
+            )
+            warnings.warn(
+                f"linked model evaluated outside the hull of its operating points ({box}); "
+                "it extrapolates",
+                ExtrapolationWarning,
+                stacklevel=3,
+            )
+        s = (r - self.center) / self.scale
+        return _features(s, self.exponents) @ self.coef.T
+
+    def scheduled(self, r: np.ndarray | None) -> ScheduledMatrices:
+        """Matrices of the residual recursion at schedule values ``r``."""
+        if r is None:
+            raise DataError("a linked model needs the schedule r; got None")
+        q = self.quantities(r)
+        st = self.structure
+        k_par = st.n_params
+        h, k, b = st.unpack(q[..., :k_par])
+        y0 = q[..., k_par : k_par + st.p]
+        u0 = q[..., k_par + st.p :]
+        l_mat = k @ h
+        c = st.c_matrix(h)
+        return ScheduledMatrices(st.a0, l_mat, b, c, y0, u0)
+
+    def at(self, *schedule: float) -> AlphaModel:
+        """The point model at one operating point, e.g. ``at(power_pct, mr)``."""
+        q = self.quantities(np.asarray(schedule, dtype=np.float64))
+        st = self.structure
+        k_par = st.n_params
+        return AlphaModel.from_params(
+            st, q[:k_par], dt=self.dt, y0=q[k_par : k_par + st.p], u0=q[k_par + st.p :]
+        )
+
+    # -- files ------------------------------------------------------------------------
+    def save(self, path: str | Path) -> tuple[Path, Path]:
+        """Write ``<path>`` (JSON) and the arrays beside it (``.npz``), atomically."""
+        p = Path(path)
+        if p.suffix != ".json":
+            raise ConfigError(f"path must end in .json; got {str(p)!r}")
+        arrays_path = p.with_suffix(".npz")
+        buf = io.BytesIO()
+        np.savez(
+            buf,
+            center=self.center,
+            scale=self.scale,
+            exponents=self.exponents,
+            coef=self.coef,
+            hull_lo=self.hull_lo,
+            hull_hi=self.hull_hi,
+        )
+        blob = buf.getvalue()
+        doc = {
+            "schema": SCHEMA,
+            "arrays": arrays_path.name,
+            "arrays_sha256": hashlib.sha256(blob).hexdigest(),
+            "structure": {"indices": list(self.structure.indices), "n_inputs": self.structure.m},
+            "dt": self.dt,
+            "schedule_names": list(self.schedule_names),
+            "input_names": list(self.input_names),
+            "output_names": list(self.output_names),
+            "diagnostics": list(self.diagnostics),
+        }
+        text = json.dumps(to_jsonable(doc), indent=2, allow_nan=False)
+        atomic_write(arrays_path, lambda fh: fh.write(blob), binary=True)
+        atomic_write(p, lambda fh: fh.write(text + "\n"))
+        return p, arrays_path
+
+    @classmethod
+    def load(cls, path: str | Path) -> LinkedModel:
+        """Read a model written by :meth:`save`; refuse a malformed or tampered file."""
+        p = Path(path)
+        try:
+            doc = json.loads(p.read_text())
+        except FileNotFoundError:
+            raise DataError(f"model file {str(p)!r} does not exist") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise DataError(f"model file {str(p)!r} is not valid JSON: {exc}") from None
+        if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
+            got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
+            raise DataError(f"model file {str(p)!r} must have schema {SCHEMA!r}; got {got!r}")
+        try:
+            arrays_path = p.parent / str(doc["arrays"])
+            blob = arrays_path.read_bytes()
+            if hashlib.sha256(blob).hexdigest() != doc["arrays_sha256"]:
+                raise DataError(
+                    f"arrays file {str(arrays_path)!r} does not match the SHA-256 recorded in "
+                    f"{str(p)!r}: it was changed or belongs to another model"
+                )
+            with np.load(io.BytesIO(blob), allow_pickle=False) as z:
+                arr = {
+                    k: np.asarray(z[k], dtype=np.float64)
+                    for k in ("center", "scale", "exponents", "coef", "hull_lo", "hull_hi")
+                }
+            st = AlphaStructure(
+                tuple(int(i) for i in doc["structure"]["indices"]),
+                int(doc["structure"]["n_inputs"]),
+            )
+            names = tuple(str(s) for s in doc["schedule_names"])
+            model = cls(
+                structure=st,
+                dt=float(doc["dt"]),
+                schedule_names=names,
+                input_names=tuple(str(s) for s in doc["input_names"]),
+                output_names=tuple(str(s) for s in doc["output_names"]),
+                center=arr["center"],
+                scale=arr["scale"],
+                exponents=arr["exponents"].astype(int),
+                coef=arr["coef"],
+                hull_lo=arr["hull_lo"],
+                hull_hi=arr["hull_hi"],
+                diagnostics=tuple(doc.get("diagnostics", [])),
+            )
+        except DataError:
+            raise
+        except FileNotFoundError as exc:
+            raise DataError(f"arrays file of {str(p)!r} is missing: {exc.filename}") from None
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DataError(f"model file {str(p)!r} is malformed: {exc!r}") from None
+        model._validate()
+        return model
+
+    def _validate(self) -> None:
+        st = self.structure
+        n_q = st.n_params + st.p + st.m
+        k = len(self.schedule_names)
+        checks = [
+            ("coef", self.coef.shape == (n_q, self.exponents.shape[0])),
+            ("exponents", self.exponents.ndim == 2 and self.exponents.shape[1] == k),
+            ("center", self.center.shape == (k,)),
+            ("scale", self.scale.shape == (k,) and bool(np.all(self.scale > 0))),
+            ("hull", self.hull_lo.shape == (k,) and self.hull_hi.shape == (k,)),
+            ("names", len(self.input_names) == st.m and len(self.output_names) == st.p),
+        ]
+        for name, ok in checks:
+            if not ok:
+                raise DataError(f"linked model field {name!r} has the wrong shape or values")
+        if not np.all(np.isfinite(self.coef)):
+            raise DataError("linked model coefficients must be finite")
+
+
+def link_point_models(
+    points: Sequence[OperatingPoint],
+    fits: Sequence[AlphaFit],
+    *,
+    schedule_names: tuple[str, ...] = ("power_pct", "mr"),
+    input_names: tuple[str, ...] = ("opov_cmd_deg", "fpov_cmd_deg"),
+    output_names: tuple[str, ...] = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm"),
+    max_degree: int = 3,
+) -> LinkedModel:
+    """Regress the point models' parameters and trims on the schedule.
+
+    Parameters
+    ----------
+    points, fits
+        The operating points and the point models identified there (same order); all
+        fits must share one structure.
+    max_degree
+        Highest total degree of the candidate monomials.
+    """
+    if len(points) != len(fits) or len(points) < 3:
+        raise ConfigError(
+            f"points and fits must have the same length >= 3; got {len(points)} and {len(fits)}"
+        )
+    st = fits[0].model.structure
+    if any(f.model.structure != st for f in fits):
+        raise ConfigError("all point models must share one alpha-canonical structure")
+    r = np.array([pt.schedule for pt in points], dtype=np.float64)
+    if r.shape[1] != len(schedule_names):
+        raise ConfigError(
+            f"operating points have {r.shape[1]} schedule values but schedule_names has "
+            f"{len(schedule_names)}"
+        )
+    lo, hi = r.min(axis=0), r.max(axis=0)
+    center = 0.5 * (lo + hi)
+    scale = np.where(hi > lo, 0.5 * (hi - lo), 1.0)
+    exps = _exponents(max_degree)
+    feats = _features((r - center) / scale, exps)
+    if feats.shape[1] >= len(points):
+        raise ConfigError(
+            f"max_degree={max_degree} gives {feats.shape[1]} candidate terms for "
+            f"{len(points)} operating points; lower it"
+        )
+    targets = np.array(
+        [
+            np.concatenate([f.model.params(), pt.y0, pt.u0])
+            for pt, f in zip(points, fits, strict=True)
+        ]
+    )
+    names = (
+        [f"theta[{i}]" for i in range(st.n_params)]
+        + [f"y0[{o}]" for o in output_names]
+        + [f"u0[{u}]" for u in input_names]
+    )
+    coef = np.zeros((targets.shape[1], exps.shape[0]))
+    diags = []
+    import statsmodels.api as sm
+    from statsmodels.stats.stattools import jarque_bera
+
+    max_terms = max(1, len(points) - 3)
+    for q in range(targets.shape[1]):
+        y = targets[:, q]
+        chosen = _select_terms(feats, y, max_terms)
+        res = sm.OLS(y, feats[:, chosen]).fit()
+        coef[q, chosen] = res.params
+        press = _press(feats[:, chosen], y)
+        jb_p = float(jarque_bera(res.resid)[1]) if np.std(res.resid) > 0 else math.nan
+        sst = float(np.sum((y - y.mean()) ** 2))
+        diags.append(
+            {
+                "name": names[q],
+                "terms": [exps[j].tolist() for j in chosen],
+                "r2": float(res.rsquared) if sst > 0 else 1.0,
+                "adj_r2": float(res.rsquared_adj) if sst > 0 else 1.0,
+                "loo_rmse": math.sqrt(press / len(y)),
+                "resid_std": float(np.std(res.resid)),
+                "value_std": float(np.std(y)),
+                "jarque_bera_p": jb_p,
+            }
+        )
+    model = LinkedModel(
+        structure=st,
+        dt=fits[0].model.dt,
+        schedule_names=schedule_names,
+        input_names=input_names,
+        output_names=output_names,
+        center=center,
+        scale=scale,
+        exponents=exps,
+        coef=coef,
+        hull_lo=lo,
+        hull_hi=hi,
+        diagnostics=tuple(diags),
+    )
+    model._validate()
+    return model

@@ -1,0 +1,223 @@
+"""Identification of the SSME: 25 point models, the linked model, and their validation.
+
+The pipeline of the paper's "Process Modeling" section, on this project's engine model:
+
+1. trim the engine on a grid of operating points (requested power x MR);
+2. excite both valve commands with independent random-hold PRBS around each trim and
+   record the four outputs (noise-free, as the paper assumes), sampled at 0.04 s;
+3. identify an alpha-canonical point model at each point (one structure for all,
+   given or selected from the data by BIC summed over the points);
+4. link them: regress parameters and trims on (power, MR);
+5. validate on a request profile not used in fitting, against the nonlinear engine:
+   the linked state-space model (free run, eqs. 9-10), the linked filter (eqs. 7-8),
+   the persistence predictor y(n-1), and one global linear N4SID model fitted to the
+   same records with its order chosen by cross-validation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..engine import EngineModel, RequestProfile, SSMEPlant, simulate, trim
+from ..engine.plant import PAPER_OUTPUTS
+from ..errors import ConfigError
+from ..residuals import StateSpaceModel, StateVariableFilter
+from .excitation import prbs
+from .fit import AlphaFit, IndexSelection, fit_alpha, select_indices
+from .global_linear import GlobalLinearModel, fit_n4sid, nrmse, select_order_cv
+from .linked import LinkedModel, OperatingPoint, link_point_models
+
+__all__ = [
+    "IdentificationResult",
+    "IdentificationSettings",
+    "ProfileEvaluation",
+    "evaluate_on_profile",
+    "identify_ssme",
+    "validation_profile",
+]
+
+INPUTS = ("opov_cmd_deg", "fpov_cmd_deg")
+
+
+def validation_profile() -> RequestProfile:
+    """A 24 s request history that sweeps the envelope, not used in fitting.
+
+    Power 75, 75, 105, 105, 85, 85, 100, 100, 70, 70, 90% and MR 6.2, 6.2, 5.7, 5.7, 6.4,
+    6.4, 5.9, 5.6, 6.1, 6.3, 6.0 at t = 0, 2, 5, 7, 9, 12, 14, 17, 19, 22, 24 s.
+    """
+    return RequestProfile(
+        t_s=np.array([0.0, 2.0, 5.0, 7.0, 9.0, 12.0, 14.0, 17.0, 19.0, 22.0, 24.0]),
+        power_pct=np.array([75.0, 75.0, 105.0, 105.0, 85.0, 85.0, 100.0, 100.0, 70.0, 70.0, 90.0]),
+        mr=np.array([6.2, 6.2, 5.7, 5.7, 6.4, 6.4, 5.9, 5.6, 6.1, 6.3, 6.0]),
+        name="validation",
+    )
+
+
+@dataclass(frozen=True)
+class IdentificationSettings:
+    """Settings of :func:`identify_ssme` (defaults: the paper's 25 points, mu_i = 1)."""
+
+    indices: tuple[int, ...] | None = (1, 1, 1, 1)
+    n_power: int = 5
+    n_mr: int = 5
+    power_range: tuple[float, float] = (67.0, 109.0)
+    mr_range: tuple[float, float] = (5.5, 6.5)
+    n_samples: int = 1500
+    amplitude_deg: float = 0.5
+    min_hold: int = 1
+    max_hold: int = 4
+    dt: float = 0.04
+    seed: int = 0
+    max_degree: int = 3
+    max_index: int = 2
+    n4sid_orders: tuple[int, ...] = (2, 3, 4, 5, 6, 8)
+    n4sid_block_rows: int = 10
+
+    def __post_init__(self) -> None:
+        if self.n_power < 2 or self.n_mr < 2:
+            raise ConfigError(
+                f"the grid needs at least 2 x 2 points; got {self.n_power} x {self.n_mr}"
+            )
+        if self.indices is not None and len(self.indices) != len(PAPER_OUTPUTS):
+            raise ConfigError(
+                f"indices must give one observability index per output ({len(PAPER_OUTPUTS)});"
+                f" got {self.indices!r}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-dictionary form (for provenance and cache keys)."""
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True, eq=False)
+class ProfileEvaluation:
+    """The linked model, the filter, persistence and the global model on one profile."""
+
+    t_s: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    r: np.ndarray
+    y_model: np.ndarray
+    y_filter: np.ndarray
+    y_global: np.ndarray | None
+    nrmse: dict[str, dict[str, float]]
+
+
+@dataclass(frozen=True, eq=False)
+class IdentificationResult:
+    """Everything :func:`identify_ssme` produced."""
+
+    settings: IdentificationSettings
+    points: tuple[OperatingPoint, ...]
+    fits: tuple[AlphaFit, ...]
+    linked: LinkedModel
+    selection: IndexSelection | None
+    global_model: GlobalLinearModel
+    global_order_scores: dict[int, float]
+    validation: ProfileEvaluation
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def indices(self) -> tuple[int, ...]:
+        """Observability indices of the point models."""
+        return self.linked.structure.indices
+
+
+def _grid(s: IdentificationSettings) -> list[tuple[float, float]]:
+    powers = np.linspace(*s.power_range, s.n_power)
+    mrs = np.linspace(*s.mr_range, s.n_mr)
+    return [(float(p), float(m)) for p in powers for m in mrs]
+
+
+def evaluate_on_profile(
+    linked: LinkedModel,
+    profile: RequestProfile,
+    model: EngineModel,
+    global_model: GlobalLinearModel | None = None,
+    dt: float = 0.04,
+) -> ProfileEvaluation:
+    """Run the engine on ``profile`` (replay, noise-free) and score the models on it."""
+    run = simulate(profile, noise="none", model=model, dt=dt)
+    y = run.select(list(PAPER_OUTPUTS), truth=True)
+    u = run.select(list(INPUTS), truth=True)
+    power, mr = profile.at(run.t_s)
+    r = np.stack([power, mr], axis=1)
+    y_model = StateSpaceModel(linked).run(u, y, r).prediction
+    y_filter = StateVariableFilter(linked).run(u, y, r).prediction
+    persistence = np.vstack([y[:1], y[:-1]])
+    scores = {
+        "model": nrmse(y, y_model),
+        "filter": nrmse(y, y_filter),
+        "persistence": nrmse(y, persistence),
+    }
+    y_global = None
+    if global_model is not None:
+        y_global = global_model.simulate(u)
+        scores["global_linear"] = nrmse(y, y_global)
+    named = {k: {o: float(v[i]) for i, o in enumerate(PAPER_OUTPUTS)} for k, v in scores.items()}
+    return ProfileEvaluation(run.t_s, y, u, r, y_model, y_filter, y_global, named)
+
+
+def identify_ssme(
+    settings: IdentificationSettings | None = None,
+    model: EngineModel | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> IdentificationResult:
+    """Identify the point models and the linked model of the SSME and validate them."""
+    s = settings or IdentificationSettings()
+    eng = model or EngineModel()
+    say = progress or (lambda _msg: None)
+
+    say("trimming the operating points")
+    grid = _grid(s)
+    trims = [trim(eng, p, m) for p, m in grid]
+    plant = SSMEPlant(model=eng, dt=s.dt)
+    # one excitation for every point (common random numbers): the point models' errors
+    # of structure then vary smoothly over the grid, and so do their parameters
+    excitation = prbs(
+        s.n_samples, 2, s.amplitude_deg, min_hold=s.min_hold, max_hold=s.max_hold, rng=s.seed
+    )
+    u = np.stack([np.array([t.opov_deg, t.fpov_deg]) + excitation for t in trims])
+    say(f"simulating {len(grid)} identification experiments")
+    y = plant.simulate(u)
+    points = tuple(
+        OperatingPoint(
+            (p, m),
+            np.array([t.opov_deg, t.fpov_deg]),
+            np.array([t.outputs[o] for o in PAPER_OUTPUTS]),
+        )
+        for (p, m), t in zip(grid, trims, strict=True)
+    )
+
+    say("selecting observability indices")
+    du = u - np.stack([pt.u0 for pt in points])[:, None, :]
+    dy = y - np.stack([pt.y0 for pt in points])[:, None, :]
+    selection = select_indices(du, dy, max_index=s.max_index, dt=s.dt)
+    indices = s.indices if s.indices is not None else selection.best
+
+    say(f"identifying {len(points)} point models with indices {indices}")
+    fits = tuple(
+        fit_alpha(u[i], y[i], indices, dt=s.dt, y0=pt.y0, u0=pt.u0) for i, pt in enumerate(points)
+    )
+    say("linking the point models")
+    linked = link_point_models(
+        points, fits, max_degree=s.max_degree, input_names=INPUTS, output_names=PAPER_OUTPUTS
+    )
+
+    say("fitting the global linear (N4SID) baseline")
+    rec_u = list(u)
+    rec_y = list(y)
+    order, order_scores = select_order_cv(
+        rec_u, rec_y, s.n4sid_orders, block_rows=s.n4sid_block_rows
+    )
+    global_model = fit_n4sid(rec_u, rec_y, order, block_rows=s.n4sid_block_rows)
+
+    say("validating on the validation profile")
+    validation = evaluate_on_profile(linked, validation_profile(), eng, global_model, s.dt)
+    return IdentificationResult(
+        s, points, fits, linked, selection, global_model, order_scores, validation
+    )
