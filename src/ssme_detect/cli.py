@@ -318,7 +318,7 @@ def identify(
     indices: Annotated[
         str,
         typer.Option(help="Observability indices, e.g. 1,1,1,1, or auto (selected from the data)."),
-    ] = "1,1,1,1",
+    ] = "auto",
     figures: Annotated[
         Path | None, typer.Option(help="Folder for the Fig. 2-3 PNGs (default: beside --out).")
     ] = None,
@@ -378,6 +378,9 @@ def identify(
         "index_scores": {",".join(map(str, k)): v for k, v in sel.scores.items()}
         if sel is not None
         else None,
+        "ridge": res.extra["ridge"],
+        "ridge_scores": res.extra["ridge_scores"],
+        "comparison": res.extra["comparison"],
         "global_linear_order": res.global_model.order,
         "global_linear_order_scores": res.global_order_scores,
         "model_files": [str(json_file), str(npz_file)],

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -302,3 +303,21 @@ def test_bad_indices(data: tuple[AlphaModel, np.ndarray, np.ndarray]) -> None:
         fit_alpha(u, y, (1, 1, 1))
     with pytest.raises(DataError, match=r"y0 must be a finite array of shape \(2,\)"):
         fit_alpha(u, y, (2, 1), y0=np.zeros(3))
+
+
+def test_ridge_trades_fit_for_shrinkage_and_zero_ridge_is_plain_least_squares() -> None:
+    st_ = AlphaStructure((1, 1), 1)
+    model = random_alpha_model(st_, np.random.default_rng(5), spectral_radius=0.8)
+    rng = np.random.default_rng(6)
+    u = rng.normal(size=(400, 1))
+    y = model.simulate(u) + 0.01 * rng.normal(size=(400, 2))
+    plain = fit_alpha(u, y, (1, 1))
+    np.testing.assert_array_equal(
+        plain.model.params(), fit_alpha(u, y, (1, 1), ridge=0.0).model.params()
+    )
+    # least squares minimises the residual, so any Tikhonov level fits worse, more so
+    # as it grows, and a huge level drives every parameter to zero
+    stds = [fit_alpha(u, y, (1, 1), ridge=r).residual_std for r in (0.0, 1e-3, 1e-1, 10.0)]
+    for a, b in itertools.pairwise(stds):
+        assert np.all(b >= a - 1e-15)
+    assert np.max(np.abs(fit_alpha(u, y, (1, 1), ridge=1e8).model.params())) < 1e-6

@@ -171,8 +171,15 @@ def _regressors(
     return dy[:, mu:, i].ravel(), x, meaning
 
 
-def _solve(x: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, int, float, float]:
-    """Least squares with column scaling and SVD: coefficients, rank, condition, RSS."""
+def _solve(
+    x: np.ndarray, target: np.ndarray, ridge: float = 0.0
+) -> tuple[np.ndarray, int, float, float]:
+    r"""Least squares with column scaling and SVD: coefficients, rank, condition, RSS.
+
+    With ``ridge`` > 0 the scaled problem is Tikhonov-regularised with
+    :math:`\lambda = \mathrm{ridge}\cdot s_1^2` (relative to the largest singular value),
+    i.e. the filter factors :math:`s_i/(s_i^2 + \lambda)` replace :math:`1/s_i`.
+    """
     norms = np.sqrt(np.sum(x * x, axis=0))
     norms[norms == 0.0] = 1.0
     xs = x / norms
@@ -181,7 +188,8 @@ def _solve(x: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, int, float, f
     cond = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
     if rank < x.shape[1]:
         return np.empty(0), rank, cond, math.nan
-    coef = (vt.T @ ((uu.T @ target) / s)) / norms
+    lam = ridge * s[0] ** 2
+    coef = (vt.T @ ((uu.T @ target) * s / (s * s + lam))) / norms
     resid = target - x @ coef
     return coef, rank, cond, float(resid @ resid)
 
@@ -194,6 +202,7 @@ def fit_alpha(
     dt: float = 1.0,
     y0: np.ndarray | None = None,
     u0: np.ndarray | None = None,
+    ridge: float = 0.0,
 ) -> AlphaFit:
     r"""Identify :math:`H`, :math:`K` and :math:`B` of an alpha-canonical model.
 
@@ -253,7 +262,7 @@ def fit_alpha(
     ranks, conds, stds = [], [], []
     for i in range(st.p):
         target, x, meaning = _regressors(st, i, du, dy)
-        coef, rank, cond, rss = _solve(x, target)
+        coef, rank, cond, rss = _solve(x, target, ridge)
         ranks.append(rank)
         conds.append(cond)
         if rank < x.shape[1]:

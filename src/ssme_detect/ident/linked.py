@@ -67,7 +67,11 @@ class OperatingPoint:
     y0: np.ndarray
 
 
-def _exponents(max_degree: int) -> np.ndarray:
+def _exponents(max_degree: int, basis: str = "total") -> np.ndarray:
+    """Monomial exponents: total degree <= d ("total") or degree <= d in each ("tensor")."""
+    if basis == "tensor":
+        pairs = [(a, b) for a in range(max_degree + 1) for b in range(max_degree + 1)]
+        return np.array(sorted(pairs, key=lambda e: (e[0] + e[1], -e[0])))
     return np.array([(a, d - a) for d in range(max_degree + 1) for a in range(d, -1, -1)])
 
 
@@ -322,6 +326,7 @@ def link_point_models(
     input_names: tuple[str, ...] = ("opov_cmd_deg", "fpov_cmd_deg"),
     output_names: tuple[str, ...] = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm"),
     max_degree: int = 3,
+    basis: str = "total",
 ) -> LinkedModel:
     """Regress the point models' parameters and trims on the schedule.
 
@@ -331,8 +336,14 @@ def link_point_models(
         The operating points and the point models identified there (same order); all
         fits must share one structure.
     max_degree
-        Highest total degree of the candidate monomials.
+        Highest degree of the candidate monomials.
+    basis
+        ``"total"``: monomials of total degree at most ``max_degree``; ``"tensor"``:
+        degree at most ``max_degree`` in each schedule variable. Either way the terms of
+        each quantity are chosen by forward selection on PRESS, at most ``n_points - 3``.
     """
+    if basis not in ("total", "tensor"):
+        raise ConfigError(f"basis must be 'total' or 'tensor'; got {basis!r}")
     if len(points) != len(fits) or len(points) < 3:
         raise ConfigError(
             f"points and fits must have the same length >= 3; got {len(points)} and {len(fits)}"
@@ -349,13 +360,8 @@ def link_point_models(
     lo, hi = r.min(axis=0), r.max(axis=0)
     center = 0.5 * (lo + hi)
     scale = np.where(hi > lo, 0.5 * (hi - lo), 1.0)
-    exps = _exponents(max_degree)
+    exps = _exponents(max_degree, basis)
     feats = _features((r - center) / scale, exps)
-    if feats.shape[1] >= len(points):
-        raise ConfigError(
-            f"max_degree={max_degree} gives {feats.shape[1]} candidate terms for "
-            f"{len(points)} operating points; lower it"
-        )
     targets = np.array(
         [
             np.concatenate([f.model.params(), pt.y0, pt.u0])

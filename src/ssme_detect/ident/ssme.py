@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..engine import EngineModel, RequestProfile, SSMEPlant, simulate, trim
+from ..engine import EngineModel, RequestProfile, SSMEPlant, paper_profile, simulate, trim
 from ..engine.plant import PAPER_OUTPUTS
 from ..errors import ConfigError
 from ..residuals import StateSpaceModel, StateVariableFilter
@@ -59,9 +59,15 @@ def validation_profile() -> RequestProfile:
 
 @dataclass(frozen=True)
 class IdentificationSettings:
-    """Settings of :func:`identify_ssme` (defaults: the paper's 25 points, mu_i = 1)."""
+    """Settings of :func:`identify_ssme`.
 
-    indices: tuple[int, ...] | None = (1, 1, 1, 1)
+    Defaults: the paper's 25 operating points; observability indices selected from the
+    data by BIC (``indices=None``; give ``(1, 1, 1, 1)`` for the paper's structure);
+    Tikhonov level of the point-model least squares chosen by hold-out
+    (``ridge=None``); polynomial terms up to total degree 4, chosen by PRESS.
+    """
+
+    indices: tuple[int, ...] | None = None
     n_power: int = 5
     n_mr: int = 5
     power_range: tuple[float, float] = (67.0, 109.0)
@@ -72,9 +78,13 @@ class IdentificationSettings:
     max_hold: int = 4
     dt: float = 0.04
     seed: int = 0
-    max_degree: int = 3
+    max_degree: int = 4
+    basis: str = "total"
+    ridge: float | None = None
+    ridge_candidates: tuple[float, ...] = (0.0, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3)
     max_index: int = 2
-    n4sid_orders: tuple[int, ...] = (2, 3, 4, 5, 6, 8)
+    compare_indices: tuple[int, ...] | None = (1, 1, 1, 1)
+    n4sid_orders: tuple[int, ...] = (2, 3, 4, 6, 8)
     n4sid_block_rows: int = 10
 
     def __post_init__(self) -> None:
@@ -199,13 +209,19 @@ def identify_ssme(
     selection = select_indices(du, dy, max_index=s.max_index, dt=s.dt)
     indices = s.indices if s.indices is not None else selection.best
 
-    say(f"identifying {len(points)} point models with indices {indices}")
-    fits = tuple(
-        fit_alpha(u[i], y[i], indices, dt=s.dt, y0=pt.y0, u0=pt.u0) for i, pt in enumerate(points)
+    ridge, ridge_scores = (
+        (s.ridge, {}) if s.ridge is not None else _select_ridge(u, y, points, indices, s, eng)
     )
+    say(f"identifying {len(points)} point models with indices {indices}, ridge {ridge:g}")
+    fits = _fit_points(u, y, points, indices, s, ridge)
     say("linking the point models")
     linked = link_point_models(
-        points, fits, max_degree=s.max_degree, input_names=INPUTS, output_names=PAPER_OUTPUTS
+        points,
+        fits,
+        max_degree=s.max_degree,
+        basis=s.basis,
+        input_names=INPUTS,
+        output_names=PAPER_OUTPUTS,
     )
 
     say("fitting the global linear (N4SID) baseline")
@@ -218,6 +234,101 @@ def identify_ssme(
 
     say("validating on the validation profile")
     validation = evaluate_on_profile(linked, validation_profile(), eng, global_model, s.dt)
+    comparison: dict[str, Any] = {}
+    if s.compare_indices is not None and tuple(s.compare_indices) != tuple(indices):
+        alt = tuple(s.compare_indices)
+        say(f"comparing with indices {alt}")
+        alt_ridge, _ = (
+            (s.ridge, {}) if s.ridge is not None else _select_ridge(u, y, points, alt, s, eng)
+        )
+        alt_fits = _fit_points(u, y, points, alt, s, alt_ridge)
+        alt_linked = link_point_models(
+            points,
+            alt_fits,
+            max_degree=s.max_degree,
+            basis=s.basis,
+            input_names=INPUTS,
+            output_names=PAPER_OUTPUTS,
+        )
+        with np.errstate(all="ignore"):
+            alt_eval = evaluate_on_profile(alt_linked, validation_profile(), eng, None, s.dt)
+        comparison = {
+            "indices": list(alt),
+            "ridge": alt_ridge,
+            "nrmse": alt_eval.nrmse,
+            "one_step_residual_std": np.median([f.residual_std for f in alt_fits], axis=0),
+            "selected_one_step_residual_std": np.median([f.residual_std for f in fits], axis=0),
+        }
     return IdentificationResult(
-        s, points, fits, linked, selection, global_model, order_scores, validation
+        s,
+        points,
+        fits,
+        linked,
+        selection,
+        global_model,
+        order_scores,
+        validation,
+        {"ridge": ridge, "ridge_scores": ridge_scores, "comparison": comparison},
     )
+
+
+def _fit_points(
+    u: np.ndarray,
+    y: np.ndarray,
+    points: tuple[OperatingPoint, ...],
+    indices: tuple[int, ...],
+    s: IdentificationSettings,
+    ridge: float,
+) -> tuple[AlphaFit, ...]:
+    return tuple(
+        fit_alpha(u[i], y[i], indices, dt=s.dt, y0=pt.y0, u0=pt.u0, ridge=ridge)
+        for i, pt in enumerate(points)
+    )
+
+
+def _select_ridge(
+    u: np.ndarray,
+    y: np.ndarray,
+    points: tuple[OperatingPoint, ...],
+    indices: tuple[int, ...],
+    s: IdentificationSettings,
+    eng: EngineModel,
+) -> tuple[float, dict[float, float]]:
+    """Ridge level chosen on a tuning run that is neither fitting nor validation data.
+
+    For each candidate the point models are fitted and linked; on the ``paper`` profile
+    (flown by the controller on the nominal engine, noise-free) the linked model runs
+    free (eqs. 9-10) and the linked filter predicts one step ahead (eqs. 7-8). The score
+    is the sum of their mean NRMSEs, each divided by its best value over the candidates,
+    so that neither residual generator is sacrificed to the other. The small-signal
+    identification records cannot make this choice: shrinkage that suits them costs
+    accuracy along large transients. Unstable linked models score infinity.
+    """
+    tuning = paper_profile()
+    free: dict[float, float] = {}
+    one_step: dict[float, float] = {}
+    for ridge in s.ridge_candidates:
+        fits = _fit_points(u, y, points, indices, s, ridge)
+        try:
+            linked = link_point_models(
+                points,
+                fits,
+                max_degree=s.max_degree,
+                basis=s.basis,
+                input_names=INPUTS,
+                output_names=PAPER_OUTPUTS,
+            )
+        except Exception:  # a regression that cannot be fitted disqualifies the level
+            free[ridge] = one_step[ridge] = float("inf")
+            continue
+        with np.errstate(all="ignore"):
+            ev = evaluate_on_profile(linked, tuning, eng, None, s.dt)
+        e_free = np.mean(list(ev.nrmse["model"].values()))
+        e_step = np.mean(list(ev.nrmse["filter"].values()))
+        free[ridge] = float(e_free) if np.isfinite(e_free) else float("inf")
+        one_step[ridge] = float(e_step) if np.isfinite(e_step) else float("inf")
+    best_free = min(free.values())
+    best_step = min(one_step.values())
+    scores = {k: free[k] / best_free + one_step[k] / best_step for k in free}
+    best = min(scores, key=scores.__getitem__)
+    return best, scores
