@@ -379,6 +379,12 @@ def identify(
         if sel is not None
         else None,
         "ridge": res.extra["ridge"],
+        "excitation_amplitude_deg": settings.amplitude_deg,
+        "tuning_command_deviation_deg": res.extra["tuning_command_deviation_deg"],
+        "regression": [
+            {k: d[k] for k in ("name", "r2", "adj_r2", "loo_rmse", "value_std", "jarque_bera_p")}
+            for d in res.linked.diagnostics
+        ],
         "ridge_scores": res.extra["ridge_scores"],
         "comparison": res.extra["comparison"],
         "global_linear_order": res.global_model.order,

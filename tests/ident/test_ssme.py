@@ -65,23 +65,17 @@ def test_filter_within_1_percent(run: tuple[dict[str, Any], Path], output: str) 
 
 @pytest.mark.parametrize(
     "output",
-    [
-        "pc_psia",
-        pytest.param(
-            "mr",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="open in issue #3: the MR filter NRMSE is 0.0051 against 0.0042 (half of "
-                "persistence); MR's fast valve path is not captured well enough yet",
-            ),
-        ),
-        "s_hpft_rpm",
-        "s_hpot_rpm",
-    ],
+    PAPER_OUTPUTS,
 )
 def test_filter_beats_half_of_persistence(run: tuple[dict[str, Any], Path], output: str) -> None:
     v = run[0]["nrmse"]
     assert v["filter"][output] <= 0.5 * v["persistence"][output]
+
+
+def test_excitation_covers_the_operating_deviations(run: tuple[dict[str, Any], Path]) -> None:
+    out, _ = run
+    # the PRBS amplitude must cover how far the controller's commands stray from trim
+    assert out["excitation_amplitude_deg"] >= max(out["tuning_command_deviation_deg"])
 
 
 def test_linked_model_beats_the_global_linear_model(run: tuple[dict[str, Any], Path]) -> None:

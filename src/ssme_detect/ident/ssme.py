@@ -35,6 +35,7 @@ __all__ = [
     "IdentificationResult",
     "IdentificationSettings",
     "ProfileEvaluation",
+    "command_deviation_from_trim",
     "evaluate_on_profile",
     "identify_ssme",
     "validation_profile",
@@ -63,8 +64,14 @@ class IdentificationSettings:
 
     Defaults: the paper's 25 operating points; observability indices selected from the
     data by BIC (``indices=None``; give ``(1, 1, 1, 1)`` for the paper's structure);
-    Tikhonov level of the point-model least squares chosen by hold-out
+    Tikhonov level of the point-model least squares chosen on the tuning run
     (``ridge=None``); polynomial terms up to total degree 4, chosen by PRESS.
+
+    The PRBS amplitude (2 deg on each valve) is about twice the largest deviation of the
+    controller's commands from the trim of the request on the ``paper`` profile
+    (``IdentificationResult.extra["tuning_command_deviation_deg"]``, about 1.0 and 1.3
+    deg), so that each point model is a linearisation over the range of deviations the
+    residual generators meet in operation rather than a small-signal one.
     """
 
     indices: tuple[int, ...] | None = None
@@ -73,7 +80,7 @@ class IdentificationSettings:
     power_range: tuple[float, float] = (67.0, 109.0)
     mr_range: tuple[float, float] = (5.5, 6.5)
     n_samples: int = 1500
-    amplitude_deg: float = 0.5
+    amplitude_deg: float = 2.0
     min_hold: int = 1
     max_hold: int = 4
     dt: float = 0.04
@@ -141,6 +148,23 @@ def _grid(s: IdentificationSettings) -> list[tuple[float, float]]:
     powers = np.linspace(*s.power_range, s.n_power)
     mrs = np.linspace(*s.mr_range, s.n_mr)
     return [(float(p), float(m)) for p in powers for m in mrs]
+
+
+def command_deviation_from_trim(
+    model: EngineModel, profile: RequestProfile, dt: float = 0.04, n_points: int = 41
+) -> list[float]:
+    """Largest |command - trim(request)| of each valve over ``profile`` (replay run) [deg]."""
+    run = simulate(profile, noise="none", model=model, dt=dt)
+    idx = np.unique(np.linspace(0, run.n_samples - 1, n_points).astype(int))
+    power, mr = profile.at(run.t_s[idx])
+    u0 = np.array(
+        [
+            [tp.opov_deg, tp.fpov_deg]
+            for tp in (trim(model, float(p), float(m)) for p, m in zip(power, mr, strict=True))
+        ]
+    )
+    du = run.select(list(INPUTS), truth=True)[idx] - u0
+    return [float(v) for v in np.max(np.abs(du), axis=0)]
 
 
 def evaluate_on_profile(
@@ -268,7 +292,12 @@ def identify_ssme(
         global_model,
         order_scores,
         validation,
-        {"ridge": ridge, "ridge_scores": ridge_scores, "comparison": comparison},
+        {
+            "ridge": ridge,
+            "ridge_scores": ridge_scores,
+            "comparison": comparison,
+            "tuning_command_deviation_deg": command_deviation_from_trim(eng, paper_profile(), s.dt),
+        },
     )
 
 
