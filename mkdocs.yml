@@ -32,6 +32,7 @@ plugins:
 nav:
   - Home: index.md
   - The engine model: engine.md
+  - Identification and residuals: identification.md
   - Command line: cli.md
   - Architecture: architecture.md
   - Theory:

@@ -4,7 +4,9 @@ Every number in the engine docs comes from here: the parameter table (with sourc
 the calibration against published figures, the time constants and the step responses.
 ``python scripts/docs_tables.py --write`` rewrites the blocks between
 ``<!-- BEGIN name -->`` and ``<!-- END name -->`` markers; ``--check`` (and the test
-``tests/test_docs.py``) fails if any block differs from what the code gives now.
+``tests/test_docs.py``) fails if any block differs from what the code gives now. The
+identification results in docs/identification.md come from ``ssme-detect identify``
+(``--write`` runs it; ``tests/ident/test_ssme.py`` checks them against its own run).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "engine.md"
+IDENT_DOC = Path(__file__).resolve().parents[1] / "docs" / "identification.md"
 
 
 def _fmt(v: float) -> str:
@@ -128,6 +131,57 @@ def dynamics() -> str:
     return "\n".join(lines).rstrip()
 
 
+def identification(out: dict) -> str:  # type: ignore[type-arg]
+    """Results table of ``ssme-detect identify --json`` output ``out``."""
+    outputs = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")
+    rows = [
+        "| NRMSE on the validation profile | " + " | ".join(f"`{o}`" for o in outputs) + " |",
+        "|---|" + "---|" * len(outputs),
+    ]
+    labels = {
+        "model": "linked state-space model, free run (eqs. 9-10)",
+        "filter": "linked filter (eqs. 7-8)",
+        "persistence": "persistence y(n-1)",
+        "global_linear": f"global linear N4SID, order {out['global_linear_order']}",
+    }
+    for key, label in labels.items():
+        rows.append(
+            f"| {label} | " + " | ".join(f"{out['nrmse'][key][o]:.4f}" for o in outputs) + " |"
+        )
+    comp = out["comparison"]
+    if comp:
+        rows.append(
+            f"| paper's structure mu = {tuple(comp['indices'])}: model | "
+            + " | ".join(f"{comp['nrmse']['model'][o]:.4f}" for o in outputs)
+            + " |"
+        )
+        rows.append(
+            f"| paper's structure mu = {tuple(comp['indices'])}: filter | "
+            + " | ".join(f"{comp['nrmse']['filter'][o]:.4f}" for o in outputs)
+            + " |"
+        )
+    r2 = [d["r2"] for d in out["regression"]]
+    rows += [
+        "",
+        f"Observability indices selected by BIC: {tuple(out['selected_indices'])}; ridge level "
+        f"{out['ridge']:g}; excitation amplitude {out['excitation_amplitude_deg']:g} deg (largest "
+        "command deviation from trim on the paper profile: "
+        + ", ".join(f"{v:.2f}" for v in out["tuning_command_deviation_deg"])
+        + f" deg). Regressions: {len(r2)} quantities, median R^2 {sorted(r2)[len(r2) // 2]:.4f}, "
+        f"lowest {min(r2):.4f}.",
+    ]
+    return "\n".join(rows)
+
+
+def render_identification(text: str, out: dict) -> str:  # type: ignore[type-arg]
+    """``text`` with its identification block replaced from ``out``."""
+    pat = re.compile(r"(<!-- BEGIN identification -->\n)(.*?)(<!-- END identification -->)", re.S)
+    if not pat.search(text):
+        raise SystemExit("docs/identification.md has no block 'identification'")
+    body = identification(out) + "\n"
+    return pat.sub(lambda m: m.group(1) + body + m.group(3), text)
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "parameters": parameters,
     "calibration": calibration,
@@ -157,6 +211,15 @@ def main() -> int:
     new = render(text)
     if args.write:
         DOC.write_text(new)
+        import json
+        import tempfile
+
+        from ssme_detect.cli import main as cli
+
+        with tempfile.TemporaryDirectory() as d:
+            cli(["identify", "--out", f"{d}/m.json", "--json", f"{d}/o.json"])
+            out = json.loads(Path(f"{d}/o.json").read_text())
+        IDENT_DOC.write_text(render_identification(IDENT_DOC.read_text(), out))
         return 0
     if new != text:
         print("docs/engine.md is out of date: run python scripts/docs_tables.py --write")

@@ -83,3 +83,16 @@ def test_linked_model_beats_the_global_linear_model(run: tuple[dict[str, Any], P
     for output in PAPER_OUTPUTS:
         assert v["model"][output] < v["global_linear"][output]
     assert np.isfinite(run[0]["global_linear_order"])
+
+
+def test_docs_show_this_run(run: tuple[dict[str, Any], Path]) -> None:
+    import sys
+
+    root = Path(__file__).resolve().parents[2]
+    sys.path.insert(0, str(root / "scripts"))
+    import docs_tables
+
+    text = docs_tables.IDENT_DOC.read_text()
+    assert docs_tables.render_identification(text, run[0]) == text, (
+        "docs/identification.md is stale: run python scripts/docs_tables.py --write"
+    )
