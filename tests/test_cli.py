@@ -330,3 +330,27 @@ def test_step_response(tmp_path: Path) -> None:
 def test_version(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == __version__
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["--out", "model.txt"], "--out must end in .json"),
+        (["--out", "model.json", "--indices", "0,1,1,1"], "--indices must be integers >= 1"),
+        (["--out", "model.json", "--indices", "one"], "--indices must be 'auto'"),
+        (["--out", "missing-dir/model.json"], "does not exist"),
+    ],
+)
+def test_identify_refuses_bad_arguments_before_any_work(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    args: list[str],
+    match: str,
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["identify", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ")
+    assert match in err
+    assert list(tmp_path.iterdir()) == []
