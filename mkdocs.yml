@@ -33,6 +33,7 @@ nav:
   - Home: index.md
   - The engine model: engine.md
   - Identification and residuals: identification.md
+  - Detectors: detection.md
   - Command line: cli.md
   - Architecture: architecture.md
   - Theory:
@@ -40,4 +41,5 @@ nav:
   - API reference:
       - Engine: api/engine.md
       - Identification and residuals: api/ident.md
+      - Detectors: api/detect.md
       - Data and files: api/data.md

@@ -1,0 +1,31 @@
+"""Detectors with known false-alarm behaviour: NP thresholds, SPRT, CUSUM (and their ARLs).
+
+All follow one protocol (:class:`~ssme_detect.detect.base.SequentialDetector`):
+streaming ``update(r) -> Alarm | None`` with ``reset()``, and batch
+``run(R) -> DetectionResult``.
+"""
+
+from .arl import cusum_arl, llr_cusum_arl, siegmund_arl, threshold_for_arl0
+from .base import Alarm, DetectionResult, SequentialDetector
+from .cusum import CUSUM
+from .gaussian import GaussianShift, cholesky_factor, whiten
+from .sprt import SPRT, SPRTDecisions, wald_asn
+from .threshold import NPThreshold
+
+__all__ = [
+    "CUSUM",
+    "SPRT",
+    "Alarm",
+    "DetectionResult",
+    "GaussianShift",
+    "NPThreshold",
+    "SPRTDecisions",
+    "SequentialDetector",
+    "cholesky_factor",
+    "cusum_arl",
+    "llr_cusum_arl",
+    "siegmund_arl",
+    "threshold_for_arl0",
+    "wald_asn",
+    "whiten",
+]

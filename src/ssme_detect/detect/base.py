@@ -1,0 +1,222 @@
+"""The protocol every detector follows: streaming ``update`` and batch ``run``.
+
+A detector consumes residual samples ``r_k`` (a vector of ``dim`` channels) and keeps a
+statistic per stream. :meth:`SequentialDetector.update` takes one sample and returns an
+:class:`Alarm` or None; :meth:`SequentialDetector.run` takes whole records
+``(n_samples, dim)`` or ``(n_runs, n_samples, dim)`` and returns a
+:class:`DetectionResult`. Both call the detector's one step function on the state
+arrays of all streams at once, so processing a record in chunks gives exactly the batch
+result.
+
+Missing samples (NaN in any channel, a sensor dropout) are *skipped and flagged*: the
+statistic holds its value, no alarm can fire on that sample, and the sample is marked
+in ``DetectionResult.skipped``.
+
+After an alarm a monitoring detector *restarts* (its statistic returns to the initial
+value), so a long fault-free record yields a sequence of false alarms whose rate can be
+counted; ``restart=False`` keeps the statistic running instead.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import DataError, describe
+
+__all__ = ["Alarm", "DetectionResult", "SequentialDetector"]
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """One alarm of a streaming detector.
+
+    Attributes
+    ----------
+    index
+        Sample index since the last :meth:`~SequentialDetector.reset` (0-based).
+    statistic
+        Value of the decision statistic that crossed the threshold.
+    detector
+        Name of the detector.
+    info
+        Detector-specific detail (e.g. which side of a two-sided test fired).
+    """
+
+    index: int
+    statistic: float
+    detector: str
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class DetectionResult:
+    """Batch output, time-first like the residuals.
+
+    Attributes
+    ----------
+    statistic
+        ``(n_runs, n_samples)`` decision statistic after each sample.
+    alarm
+        ``(n_runs, n_samples)`` True where an alarm fired.
+    skipped
+        ``(n_runs, n_samples)`` True where the sample was missing (NaN) and skipped.
+    """
+
+    statistic: np.ndarray
+    alarm: np.ndarray
+    skipped: np.ndarray
+
+    @property
+    def first_alarm(self) -> np.ndarray:
+        """Index of each run's first alarm, or -1 where none fired."""
+        any_ = self.alarm.any(axis=1)
+        first = np.argmax(self.alarm, axis=1)
+        return np.where(any_, first, -1)
+
+    @property
+    def n_alarms(self) -> np.ndarray:
+        """Number of alarms in each run."""
+        return self.alarm.sum(axis=1)
+
+
+class SequentialDetector(ABC):
+    """Base class: subclasses define the state, its initial value and one step.
+
+    Subclasses implement :meth:`_initial_state` and :meth:`_step`; everything else
+    (validation, NaN handling, restarts, streaming and batch drivers) lives here.
+    """
+
+    name: str = "detector"
+    #: True for detectors without memory: every sample is tested on its own, so a batch
+    #: is one call of the step function on all samples at once.
+    memoryless: bool = False
+
+    def __init__(self, *, dim: int, restart: bool = True) -> None:
+        self.dim = int(dim)
+        self.restart = bool(restart)
+        self._state: dict[str, np.ndarray] | None = None
+        self._k = 0
+
+    # -- to implement ----------------------------------------------------------------
+    @abstractmethod
+    def _initial_state(self, n_streams: int) -> dict[str, np.ndarray]:
+        """State arrays for ``n_streams`` streams at the start (and after a restart)."""
+
+    @abstractmethod
+    def _step(
+        self, state: dict[str, np.ndarray], r: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """Advance all streams by one sample ``r`` ``(n_streams, dim)``.
+
+        Returns the new state, the statistic ``(n_streams,)`` and the alarm flags.
+        """
+
+    def _alarm_info(self, state: dict[str, np.ndarray], i: int) -> dict[str, Any]:
+        """Detail for an alarm of stream ``i`` (override to add more)."""
+        return {}
+
+    # -- shared machinery ------------------------------------------------------------
+    def _advance(
+        self, state: dict[str, np.ndarray], r: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+        missing = ~np.all(np.isfinite(r), axis=1)
+        r_safe = np.where(missing[:, None], 0.0, r)
+        new, stat, alarm = self._step(state, r_safe)
+        if missing.any():
+            for key, val in new.items():
+                keep = missing.reshape((-1,) + (1,) * (val.ndim - 1))
+                new[key] = np.where(keep, state[key], val)
+            stat = np.where(missing, self._statistic(state), stat)
+            alarm = alarm & ~missing
+        if self.restart and alarm.any():
+            fresh = self._initial_state(r.shape[0])
+            for key, val in new.items():
+                mask = alarm.reshape((-1,) + (1,) * (val.ndim - 1))
+                new[key] = np.where(mask, fresh[key], val)
+        return new, stat, alarm, missing
+
+    def _statistic(self, state: dict[str, np.ndarray]) -> np.ndarray:
+        """Current statistic of each stream (used to hold it over skipped samples)."""
+        return state["stat"]
+
+    def _check(self, r: np.ndarray) -> tuple[np.ndarray, bool]:
+        arr = np.asarray(r, dtype=np.float64)
+        single = arr.ndim <= 2
+        if arr.ndim == 1:
+            arr = arr[:, None] if self.dim == 1 else arr[None, :]
+        if arr.ndim == 2:
+            arr = arr[None]
+        if arr.ndim != 3 or arr.shape[2] != self.dim:
+            raise DataError(
+                f"residuals must have shape (n_samples, {self.dim}) or (n_runs, n_samples, "
+                f"{self.dim}); got {describe(r)}"
+            )
+        if np.any(np.isinf(arr)):
+            raise DataError("residuals must not be infinite (NaN marks a missing sample)")
+        return arr, single
+
+    def reset(self) -> None:
+        """Forget everything: the next :meth:`update` starts a new stream."""
+        self._state = None
+        self._k = 0
+
+    def update(self, r: np.ndarray | float) -> Alarm | None:
+        """Process one sample (``dim`` values); return an :class:`Alarm` if one fires."""
+        arr = np.atleast_1d(np.asarray(r, dtype=np.float64)).reshape(1, -1)
+        if arr.shape[1] != self.dim:
+            raise DataError(f"a sample must have {self.dim} values; got {describe(r)}")
+        if np.any(np.isinf(arr)):
+            raise DataError("residuals must not be infinite (NaN marks a missing sample)")
+        if self._state is None:
+            self._state = self._initial_state(1)
+        before = self._state
+        self._state, stat, alarm, _ = self._advance(self._state, arr)
+        k = self._k
+        self._k += 1
+        if alarm[0]:
+            return Alarm(k, float(stat[0]), self.name, self._alarm_info(before, 0))
+        return None
+
+    def run(self, r: np.ndarray, *, carry: bool = False) -> DetectionResult:
+        """Run on whole records ``(n_samples, dim)`` or ``(n_runs, n_samples, dim)``.
+
+        With ``carry=False`` every run starts fresh and the streaming state is neither
+        used nor changed. With ``carry=True`` the runs continue from the detector's
+        state and leave it where they end, so a long record can be processed in chunks
+        (the result equals one call on the whole record; sample indices restart at 0
+        in each chunk's result).
+        """
+        arr, _ = self._check(r)
+        n_runs, n_samples, _ = arr.shape
+        stat = np.empty((n_runs, n_samples))
+        alarm = np.zeros((n_runs, n_samples), dtype=bool)
+        skipped = np.zeros((n_runs, n_samples), dtype=bool)
+        if self.memoryless:
+            flat = arr.reshape(n_runs * n_samples, self.dim)
+            _, st, al, sk = self._advance(self._initial_state(flat.shape[0]), flat)
+            if carry:
+                self._k += n_samples
+            return DetectionResult(
+                st.reshape(n_runs, n_samples),
+                al.reshape(n_runs, n_samples),
+                sk.reshape(n_runs, n_samples),
+            )
+        if carry and self._state is not None:
+            if self._state["stat"].shape[0] != n_runs:
+                raise DataError(
+                    f"carry=True continues {self._state['stat'].shape[0]} streams; got "
+                    f"{n_runs} runs (call reset() to start over)"
+                )
+            state = self._state
+        else:
+            state = self._initial_state(n_runs)
+        for k in range(n_samples):
+            state, stat[:, k], alarm[:, k], skipped[:, k] = self._advance(state, arr[:, k])
+        if carry:
+            self._state = state
+            self._k += n_samples
+        return DetectionResult(stat, alarm, skipped)
