@@ -1,4 +1,4 @@
-"""Detectors with known false-alarm behaviour: NP thresholds, SPRT, CUSUM (and their ARLs).
+"""Detectors with known false-alarm behaviour: NP thresholds, SPRT, CUSUM (and ARLs), GLR.
 
 All follow one protocol (:class:`~ssme_detect.detect.base.SequentialDetector`):
 streaming ``update(r) -> Alarm | None`` with ``reset()``, and batch
@@ -9,14 +9,17 @@ from .arl import cusum_arl, llr_cusum_arl, siegmund_arl, threshold_for_arl0
 from .base import Alarm, DetectionResult, SequentialDetector
 from .cusum import CUSUM
 from .gaussian import GaussianShift, cholesky_factor, whiten
+from .glr import GLR, GLREstimate
 from .sprt import SPRT, SPRTDecisions, wald_asn
 from .threshold import NPThreshold
 
 __all__ = [
     "CUSUM",
+    "GLR",
     "SPRT",
     "Alarm",
     "DetectionResult",
+    "GLREstimate",
     "GaussianShift",
     "NPThreshold",
     "SPRTDecisions",

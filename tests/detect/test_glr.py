@@ -1,0 +1,94 @@
+"""GLR for a jump of unknown magnitude: statistics, estimates and the Cramér-Rao interval."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from ssme_detect.detect.glr import GLR
+from ssme_detect.errors import ConfigError, DataError
+
+
+def test_fixed_onset_statistic_is_chi_square_without_a_fault() -> None:
+    # window 1 leaves one candidate onset, so the statistic is d'C^-1 d ~ chi2_p exactly
+    cov = np.array([[2.0, 0.4], [0.4, 1.0]])
+    rng = np.random.default_rng(0)
+    n = 200_000
+    r = rng.multivariate_normal([0, 0], cov, size=n)
+    stat = GLR(cov, 1e9, window=1).run(r).statistic[0]
+    p_hat = np.mean(stat > chi2.ppf(0.99, 2))
+    assert abs(p_hat - 0.01) <= 4 * np.sqrt(0.01 * 0.99 / n)  # binomial se
+
+
+def test_magnitude_interval_covers_at_its_nominal_rate_after_a_delay() -> None:
+    rng = np.random.default_rng(1)
+    n, length, onset, nu, delay = 1500, 300, 100, 1.0, 20
+    r = rng.normal(size=(n, length, 1))
+    r[:, onset:, 0] += nu
+    det = GLR(np.eye(1), 12.0, window=60, restart=False)
+    first = det.run(r).first_alarm
+    ok = (first >= onset) & (first + delay < length)
+    hits, hits0, onset_err = [], [], []
+    for i in np.nonzero(ok)[0]:
+        # a fixed delay after the alarm, and a guard of 10 samples after the estimated
+        # onset so the magnitude rests on post-fault samples (see GLR.estimate)
+        late = det.estimate(r[i], int(first[i]) + delay, guard=10)
+        lo, hi = late.interval(0.95)
+        hits.append(lo[0] <= nu <= hi[0])
+        lo0, hi0 = det.estimate(r[i], int(first[i])).interval(0.95)
+        hits0.append(lo0[0] <= nu <= hi0[0])
+        onset_err.append(late.onset - onset)
+    m = len(hits)
+    assert m > 1000
+    se = np.sqrt(0.95 * 0.05 / m)  # binomial se of a coverage near 95%
+    assert abs(np.mean(hits) - 0.95) <= 3 * se
+    # at the alarm itself the estimate is biased by selection and under-covers
+    assert np.mean(hits0) < 0.95 - 3 * se
+    # onset estimates: centred near the truth, spread a few samples (reported here)
+    err = np.asarray(onset_err)
+    assert abs(np.median(err)) <= 2
+    assert np.percentile(np.abs(err), 90) <= 15
+
+
+def test_vector_step_in_a_given_direction() -> None:
+    cov = np.eye(3)
+    g = np.array([[1.0], [0.5], [0.0]])  # one fault component, seen in two channels
+    rng = np.random.default_rng(2)
+    r = rng.normal(size=(400, 3))
+    r[200:] += 2.0 * g[:, 0]
+    det = GLR(cov, 15.0, window=80, signature=g, restart=False)
+    first = int(det.run(r).first_alarm[0])
+    assert 200 <= first < 230
+    est = det.estimate(r, min(first + 40, 399))
+    assert est.magnitude.shape == (1,)
+    lo, hi = est.interval(0.999)
+    assert lo[0] <= 2.0 <= hi[0]
+
+
+def test_streaming_chunked_and_batch_agree() -> None:
+    rng = np.random.default_rng(3)
+    r = rng.normal(size=(2, 300, 2))
+    r[:, 150:] += 0.8
+    det = GLR(np.eye(2), 10.0, window=30)
+    batch = det.run(r)
+    det.reset()
+    parts = [det.run(r[:, a:b], carry=True) for a, b in ((0, 77), (77, 300))]
+    np.testing.assert_allclose(
+        np.concatenate([p.statistic for p in parts], axis=1), batch.statistic, rtol=1e-12
+    )
+    det.reset()
+    idx = [a.index for a in (det.update(x) for x in r[0]) if a is not None]
+    assert idx == list(np.nonzero(batch.alarm[0])[0])
+
+
+def test_bad_input() -> None:
+    with pytest.raises(ConfigError, match="window must be"):
+        GLR(np.eye(1), 5.0, window=0)
+    with pytest.raises(ConfigError, match="signature must be"):
+        GLR(np.eye(2), 5.0, window=5, signature=np.ones((3, 1)))
+    with pytest.raises(ConfigError, match="positive definite"):
+        GLR(np.zeros((2, 2)), 5.0)
+    det = GLR(np.eye(1), 5.0, window=5)
+    with pytest.raises(DataError, match="end must index"):
+        det.estimate(np.zeros((10, 1)), 10)
