@@ -30,7 +30,15 @@ import numpy as np
 from ._version import __version__
 from .errors import ConfigError
 
-__all__ = ["atomic_write", "config_hash", "provenance", "to_jsonable", "write_json"]
+__all__ = [
+    "atomic_write",
+    "config_hash",
+    "load_json_arrays",
+    "provenance",
+    "save_json_arrays",
+    "to_jsonable",
+    "write_json",
+]
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -122,3 +130,66 @@ def write_json(path: str | Path, payload: Mapping[str, Any]) -> Path:
     """Write ``payload`` as strict, indented JSON, atomically."""
     text = json.dumps(to_jsonable(payload), indent=2, allow_nan=False, sort_keys=False)
     return atomic_write(path, lambda fh: fh.write(text + "\n"))
+
+
+def save_json_arrays(
+    path: str | Path, doc: Mapping[str, Any], arrays: Mapping[str, np.ndarray]
+) -> tuple[Path, Path]:
+    """Save a model as ``<path>`` (JSON) and ``<path stem>.npz`` beside it, atomically.
+
+    The JSON records the arrays file's name and SHA-256, so :func:`load_json_arrays`
+    refuses arrays that were changed or belong to another model. Never pickle.
+    """
+    import hashlib
+    import io
+
+    p = Path(path)
+    if p.suffix != ".json":
+        raise ConfigError(f"path must end in .json; got {str(p)!r}")
+    arrays_path = p.with_suffix(".npz")
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})  # type: ignore[arg-type]
+    blob = buf.getvalue()
+    full = {**doc, "arrays": arrays_path.name, "arrays_sha256": hashlib.sha256(blob).hexdigest()}
+    text = json.dumps(to_jsonable(full), indent=2, allow_nan=False)
+    atomic_write(arrays_path, lambda fh: fh.write(blob), binary=True)
+    atomic_write(p, lambda fh: fh.write(text + "\n"))
+    return p, arrays_path
+
+
+def load_json_arrays(path: str | Path, schema: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Read what :func:`save_json_arrays` wrote; raise DataError on anything amiss."""
+    import hashlib
+    import io
+
+    from .errors import DataError
+
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise DataError(f"model file {str(p)!r} does not exist") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DataError(f"model file {str(p)!r} is not valid JSON: {exc}") from None
+    if not isinstance(doc, dict) or doc.get("schema") != schema:
+        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
+        raise DataError(f"model file {str(p)!r} must have schema {schema!r}; got {got!r}")
+    try:
+        arrays_path = p.parent / str(doc["arrays"])
+        blob = arrays_path.read_bytes()
+        expected = str(doc["arrays_sha256"])
+    except FileNotFoundError as exc:
+        raise DataError(f"arrays file of {str(p)!r} is missing: {exc.filename}") from None
+    except KeyError as exc:
+        raise DataError(f"model file {str(p)!r} lacks the key {exc}") from None
+    if hashlib.sha256(blob).hexdigest() != expected:
+        raise DataError(
+            f"arrays file {str(arrays_path)!r} does not match the SHA-256 recorded in "
+            f"{str(p)!r}: it was changed or belongs to another model"
+        )
+    try:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as z:
+            arrays = {k: np.asarray(z[k]) for k in z.files}
+    except ValueError as exc:
+        raise DataError(f"arrays file {str(arrays_path)!r} is unreadable: {exc}") from None
+    return doc, arrays

@@ -7,10 +7,12 @@ streaming ``update(r) -> Alarm | None`` with ``reset()``, and batch
 
 from .arl import cusum_arl, llr_cusum_arl, siegmund_arl, threshold_for_arl0
 from .base import Alarm, DetectionResult, SequentialDetector
+from .calibrate import RateCalibration, calibrate_rate, false_alarm_rate
 from .cusum import CUSUM
 from .gaussian import GaussianShift, cholesky_factor, whiten
 from .glr import GLR, GLREstimate
 from .sprt import SPRT, SPRTDecisions, wald_asn
+from .store import load_detector, save_detector
 from .threshold import NPThreshold
 
 __all__ = [
@@ -22,11 +24,16 @@ __all__ = [
     "GLREstimate",
     "GaussianShift",
     "NPThreshold",
+    "RateCalibration",
     "SPRTDecisions",
     "SequentialDetector",
+    "calibrate_rate",
     "cholesky_factor",
     "cusum_arl",
+    "false_alarm_rate",
     "llr_cusum_arl",
+    "load_detector",
+    "save_detector",
     "siegmund_arl",
     "threshold_for_arl0",
     "wald_asn",

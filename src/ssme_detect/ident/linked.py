@@ -25,9 +25,6 @@ SHA-256 of the arrays) plus the coefficient arrays beside it (``<name>.npz``).
 
 from __future__ import annotations
 
-import hashlib
-import io
-import json
 import math
 import warnings
 from collections.abc import Sequence
@@ -38,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, DataError, describe
-from ..fileio import atomic_write, to_jsonable
+from ..fileio import load_json_arrays, save_json_arrays
 from .alpha import AlphaModel, AlphaStructure
 from .fit import AlphaFit
 from .schedule import ScheduledMatrices
@@ -214,25 +211,8 @@ class LinkedModel:
     # -- files ------------------------------------------------------------------------
     def save(self, path: str | Path) -> tuple[Path, Path]:
         """Write ``<path>`` (JSON) and the arrays beside it (``.npz``), atomically."""
-        p = Path(path)
-        if p.suffix != ".json":
-            raise ConfigError(f"path must end in .json; got {str(p)!r}")
-        arrays_path = p.with_suffix(".npz")
-        buf = io.BytesIO()
-        np.savez(
-            buf,
-            center=self.center,
-            scale=self.scale,
-            exponents=self.exponents,
-            coef=self.coef,
-            hull_lo=self.hull_lo,
-            hull_hi=self.hull_hi,
-        )
-        blob = buf.getvalue()
         doc = {
             "schema": SCHEMA,
-            "arrays": arrays_path.name,
-            "arrays_sha256": hashlib.sha256(blob).hexdigest(),
             "structure": {"indices": list(self.structure.indices), "n_inputs": self.structure.m},
             "dt": self.dt,
             "schedule_names": list(self.schedule_names),
@@ -240,62 +220,41 @@ class LinkedModel:
             "output_names": list(self.output_names),
             "diagnostics": list(self.diagnostics),
         }
-        text = json.dumps(to_jsonable(doc), indent=2, allow_nan=False)
-        atomic_write(arrays_path, lambda fh: fh.write(blob), binary=True)
-        atomic_write(p, lambda fh: fh.write(text + "\n"))
-        return p, arrays_path
+        arrays = {
+            "center": self.center,
+            "scale": self.scale,
+            "exponents": self.exponents,
+            "coef": self.coef,
+            "hull_lo": self.hull_lo,
+            "hull_hi": self.hull_hi,
+        }
+        return save_json_arrays(path, doc, arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> LinkedModel:
         """Read a model written by :meth:`save`; refuse a malformed or tampered file."""
-        p = Path(path)
+        doc, arr = load_json_arrays(path, SCHEMA)
         try:
-            doc = json.loads(p.read_text())
-        except FileNotFoundError:
-            raise DataError(f"model file {str(p)!r} does not exist") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise DataError(f"model file {str(p)!r} is not valid JSON: {exc}") from None
-        if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-            got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-            raise DataError(f"model file {str(p)!r} must have schema {SCHEMA!r}; got {got!r}")
-        try:
-            arrays_path = p.parent / str(doc["arrays"])
-            blob = arrays_path.read_bytes()
-            if hashlib.sha256(blob).hexdigest() != doc["arrays_sha256"]:
-                raise DataError(
-                    f"arrays file {str(arrays_path)!r} does not match the SHA-256 recorded in "
-                    f"{str(p)!r}: it was changed or belongs to another model"
-                )
-            with np.load(io.BytesIO(blob), allow_pickle=False) as z:
-                arr = {
-                    k: np.asarray(z[k], dtype=np.float64)
-                    for k in ("center", "scale", "exponents", "coef", "hull_lo", "hull_hi")
-                }
             st = AlphaStructure(
                 tuple(int(i) for i in doc["structure"]["indices"]),
                 int(doc["structure"]["n_inputs"]),
             )
-            names = tuple(str(s) for s in doc["schedule_names"])
             model = cls(
                 structure=st,
                 dt=float(doc["dt"]),
-                schedule_names=names,
+                schedule_names=tuple(str(s) for s in doc["schedule_names"]),
                 input_names=tuple(str(s) for s in doc["input_names"]),
                 output_names=tuple(str(s) for s in doc["output_names"]),
-                center=arr["center"],
-                scale=arr["scale"],
-                exponents=arr["exponents"].astype(int),
-                coef=arr["coef"],
-                hull_lo=arr["hull_lo"],
-                hull_hi=arr["hull_hi"],
+                center=np.asarray(arr["center"], dtype=np.float64),
+                scale=np.asarray(arr["scale"], dtype=np.float64),
+                exponents=np.asarray(arr["exponents"]).astype(int),
+                coef=np.asarray(arr["coef"], dtype=np.float64),
+                hull_lo=np.asarray(arr["hull_lo"], dtype=np.float64),
+                hull_hi=np.asarray(arr["hull_hi"], dtype=np.float64),
                 diagnostics=tuple(doc.get("diagnostics", [])),
             )
-        except DataError:
-            raise
-        except FileNotFoundError as exc:
-            raise DataError(f"arrays file of {str(p)!r} is missing: {exc.filename}") from None
         except (KeyError, TypeError, ValueError) as exc:
-            raise DataError(f"model file {str(p)!r} is malformed: {exc!r}") from None
+            raise DataError(f"model file {str(path)!r} is malformed: {exc!r}") from None
         model._validate()
         return model
 

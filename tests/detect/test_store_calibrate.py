@@ -1,0 +1,95 @@
+"""Saving/loading calibrated detectors, and calibration to a false-alarm rate per hour."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ssme_detect.detect import (
+    CUSUM,
+    GLR,
+    SPRT,
+    GaussianShift,
+    NPThreshold,
+    calibrate_rate,
+    false_alarm_rate,
+    load_detector,
+    save_detector,
+)
+from ssme_detect.detect.arl import llr_cusum_arl
+from ssme_detect.errors import ConfigError, DataError
+
+COV = np.array([[1.5, 0.2], [0.2, 0.8]])
+SHIFT = GaussianShift(np.array([0.7, -0.4]), COV)
+DETECTORS = [
+    CUSUM(SHIFT, 4.2, two_sided=True),
+    SPRT(SHIFT, 0.01, 0.02),
+    NPThreshold(COV, 1e-3, mode="channel"),
+    GLR(COV, 11.0, window=12, signature=np.array([[1.0], [0.3]])),
+]
+
+
+@pytest.mark.parametrize("det", DETECTORS, ids=lambda d: d.name)
+def test_round_trip_gives_the_same_detector(det, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    j, z = save_detector(det, tmp_path / "det.json")
+    back = load_detector(j)
+    r = np.random.default_rng(0).multivariate_normal([0.3, 0.0], COV, size=(3, 400))
+    a, b = det.run(r), back.run(r)
+    np.testing.assert_allclose(a.statistic, b.statistic, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(a.alarm, b.alarm)
+    # tampering with the arrays is refused
+    data = bytearray(z.read_bytes())
+    data[-30] ^= 0x55
+    z.write_bytes(bytes(data))
+    with pytest.raises(DataError, match="SHA-256"):
+        load_detector(j)
+
+
+def test_unknown_kind_and_wrong_schema(tmp_path: Path) -> None:
+    j, _ = save_detector(DETECTORS[0], tmp_path / "d.json")
+    doc = json.loads(j.read_text())
+    doc["kind"] = "oracle"
+    j.write_text(json.dumps(doc))
+    with pytest.raises(DataError, match="unknown kind"):
+        load_detector(j)
+    doc["schema"] = "x/0"
+    j.write_text(json.dumps(doc))
+    with pytest.raises(DataError, match="must have schema"):
+        load_detector(j)
+
+
+def test_rate_calibration_on_correlated_residuals() -> None:
+    # moving-average residuals at 25 Hz: the i.i.d. ARL no longer gives the rate per hour,
+    # the calibration does. 40 records x 9,000 samples at 25 Hz = 4 engine-hours, so the
+    # target of 10 per hour is about 40 alarms (Poisson se ~ 16% of the rate)
+    dt = 0.04
+    rng = np.random.default_rng(3)
+    e = rng.normal(size=(40, 9002, 1))
+    r = (e[:, 2:] + 0.9 * e[:, 1:-1] + 0.4 * e[:, :-2]) / np.sqrt(1 + 0.81 + 0.16)
+    shift = GaussianShift.scalar(1.0)
+    target = 10.0  # alarms per hour
+    cal = calibrate_rate(lambda h: CUSUM(shift, h), r, dt, target, 1.0, 20.0)
+    assert cal.rate_per_hour <= target
+    # the i.i.d. formula would have set a lower threshold and too many alarms: the
+    # threshold that gives ARL0 = 1 h / target for white residuals
+    iid_h = next(
+        h
+        for h in np.arange(1.0, 20.0, 0.05)
+        if llr_cusum_arl(h, 1.0, fault=False) >= 3600 / dt / target
+    )
+    assert cal.threshold > iid_h
+    rate_iid, n_iid, hours = false_alarm_rate(CUSUM(shift, iid_h), r, dt)
+    # the excess is many Poisson standard errors, not noise
+    assert rate_iid - target > 4 * np.sqrt(n_iid) / hours
+
+
+def test_rate_calibration_refuses_short_records_and_bad_brackets() -> None:
+    r = np.random.default_rng(0).normal(size=(1, 100, 1))
+    with pytest.raises(DataError, match="fewer than 3 expected alarms"):
+        calibrate_rate(lambda h: CUSUM(GaussianShift.scalar(1.0), h), r, 0.04, 1.0, 1.0, 9.0)
+    r = np.random.default_rng(0).normal(size=(10, 20000, 1))  # 2.2 h
+    with pytest.raises(ConfigError, match="raise hi"):
+        calibrate_rate(lambda h: CUSUM(GaussianShift.scalar(1.0), h), r, 0.04, 5.0, 0.1, 0.2)
