@@ -11,6 +11,7 @@ from .calibrate import RateCalibration, calibrate_rate, false_alarm_rate
 from .cusum import CUSUM
 from .gaussian import GaussianShift, cholesky_factor, whiten
 from .glr import GLR, GLREstimate
+from .kalman import InnovationsResult, KalmanInnovations, MMAEResult, mmae_bank
 from .sprt import SPRT, SPRTDecisions, wald_asn
 from .store import load_detector, save_detector
 from .threshold import NPThreshold
@@ -23,6 +24,9 @@ __all__ = [
     "DetectionResult",
     "GLREstimate",
     "GaussianShift",
+    "InnovationsResult",
+    "KalmanInnovations",
+    "MMAEResult",
     "NPThreshold",
     "RateCalibration",
     "SPRTDecisions",
@@ -33,6 +37,7 @@ __all__ = [
     "false_alarm_rate",
     "llr_cusum_arl",
     "load_detector",
+    "mmae_bank",
     "save_detector",
     "siegmund_arl",
     "threshold_for_arl0",
