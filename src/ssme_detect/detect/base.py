@@ -123,10 +123,11 @@ class SequentialDetector(ABC):
     def _advance(
         self, state: dict[str, np.ndarray], r: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
-        missing = ~np.all(np.isfinite(r), axis=1)
-        r_safe = np.where(missing[:, None], 0.0, r)
+        missing = np.isnan(r).any(axis=1)
+        any_missing = bool(missing.any())
+        r_safe = np.where(missing[:, None], 0.0, r) if any_missing else r
         new, stat, alarm = self._step(state, r_safe)
-        if missing.any():
+        if any_missing:
             for key, val in new.items():
                 keep = missing.reshape((-1,) + (1,) * (val.ndim - 1))
                 new[key] = np.where(keep, state[key], val)

@@ -78,11 +78,13 @@ class CUSUM(SequentialDetector):
         self, state: dict[str, np.ndarray], r: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
         proj = r @ self._w
-        g_pos = np.maximum(0.0, state["g_pos"] + proj - self._kl)
-        g_neg = (
-            np.maximum(0.0, state["g_neg"] - proj - self._kl) if self.two_sided else state["g_neg"]
-        )
-        stat = np.maximum(g_pos, g_neg)
+        g_pos = np.maximum(state["g_pos"] + (proj - self._kl), 0.0)
+        if self.two_sided:
+            g_neg = np.maximum(state["g_neg"] - (proj + self._kl), 0.0)
+            stat = np.maximum(g_pos, g_neg)
+        else:
+            g_neg = state["g_neg"]
+            stat = g_pos
         return {"g_pos": g_pos, "g_neg": g_neg, "stat": stat}, stat, stat >= self.h
 
     def _alarm_info(self, state: dict[str, np.ndarray], i: int) -> dict[str, Any]:
