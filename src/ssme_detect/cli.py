@@ -332,7 +332,7 @@ def identify(
     from .engine import EngineModel, paper_profile
     from .engine.plant import PAPER_OUTPUTS
     from .errors import ConfigError
-    from .ident.ssme import IdentificationSettings, evaluate_on_profile, identify_ssme
+    from .identification import IdentificationSettings, evaluate_on_profile, identify_ssme
     from .plots import plot_model_comparison
 
     if out.suffix != ".json":

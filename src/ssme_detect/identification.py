@@ -1,5 +1,9 @@
 """Identification of the SSME: 25 point models, the linked model, and their validation.
 
+A composition layer above :mod:`ssme_detect.engine`, :mod:`ssme_detect.ident` and
+:mod:`ssme_detect.residuals` (the generic identification code knows nothing of the
+engine; this module puts the three together for the SSME).
+
 The pipeline of the paper's "Process Modeling" section, on this project's engine model:
 
 1. trim the engine on a grid of operating points (requested power x MR);
@@ -22,14 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from ..engine import EngineModel, RequestProfile, SSMEPlant, paper_profile, simulate, trim
-from ..engine.plant import PAPER_OUTPUTS
-from ..errors import ConfigError
-from ..residuals import StateSpaceModel, StateVariableFilter
-from .excitation import prbs
-from .fit import AlphaFit, IndexSelection, fit_alpha, select_indices
-from .global_linear import GlobalLinearModel, fit_n4sid, nrmse, select_order_cv
-from .linked import LinkedModel, OperatingPoint, link_point_models
+from .engine import EngineModel, RequestProfile, SSMEPlant, paper_profile, simulate, trim
+from .engine.plant import PAPER_OUTPUTS
+from .errors import ConfigError
+from .ident.excitation import prbs
+from .ident.fit import AlphaFit, IndexSelection, fit_alpha, select_indices
+from .ident.global_linear import GlobalLinearModel, fit_n4sid, nrmse, select_order_cv
+from .ident.linked import LinkedModel, OperatingPoint, link_point_models
+from .residuals import StateSpaceModel, StateVariableFilter
 
 __all__ = [
     "IdentificationResult",
