@@ -237,20 +237,8 @@ def identify_ssme(
     selection = select_indices(du, dy, max_index=s.max_index, dt=s.dt)
     indices = s.indices if s.indices is not None else selection.best
 
-    ridge, ridge_scores = (
-        (s.ridge, {}) if s.ridge is not None else _select_ridge(u, y, points, indices, s, eng)
-    )
-    say(f"identifying {len(points)} point models with indices {indices}, ridge {ridge:g}")
-    fits = _fit_points(u, y, points, indices, s, ridge)
-    say("linking the point models")
-    linked = link_point_models(
-        points,
-        fits,
-        max_degree=s.max_degree,
-        basis=s.basis,
-        input_names=INPUTS,
-        output_names=PAPER_OUTPUTS,
-    )
+    say(f"identifying and linking {len(points)} point models with indices {indices}")
+    ridge, ridge_scores, fits, linked = _identify_and_link(u, y, points, indices, s, eng)
 
     say("fitting the global linear (N4SID) baseline")
     rec_u = list(u)
@@ -266,18 +254,7 @@ def identify_ssme(
     if s.compare_indices is not None and tuple(s.compare_indices) != tuple(indices):
         alt = tuple(s.compare_indices)
         say(f"comparing with indices {alt}")
-        alt_ridge, _ = (
-            (s.ridge, {}) if s.ridge is not None else _select_ridge(u, y, points, alt, s, eng)
-        )
-        alt_fits = _fit_points(u, y, points, alt, s, alt_ridge)
-        alt_linked = link_point_models(
-            points,
-            alt_fits,
-            max_degree=s.max_degree,
-            basis=s.basis,
-            input_names=INPUTS,
-            output_names=PAPER_OUTPUTS,
-        )
+        alt_ridge, _, alt_fits, alt_linked = _identify_and_link(u, y, points, alt, s, eng)
         with np.errstate(all="ignore"):
             alt_eval = evaluate_on_profile(alt_linked, validation_profile(), eng, None, s.dt)
         comparison = {
@@ -303,6 +280,35 @@ def identify_ssme(
             "tuning_command_deviation_deg": command_deviation_from_trim(eng, paper_profile(), s.dt),
         },
     )
+
+
+def _link(
+    points: tuple[OperatingPoint, ...], fits: tuple[AlphaFit, ...], s: IdentificationSettings
+) -> LinkedModel:
+    return link_point_models(
+        points,
+        fits,
+        max_degree=s.max_degree,
+        basis=s.basis,
+        input_names=INPUTS,
+        output_names=PAPER_OUTPUTS,
+    )
+
+
+def _identify_and_link(
+    u: np.ndarray,
+    y: np.ndarray,
+    points: tuple[OperatingPoint, ...],
+    indices: tuple[int, ...],
+    s: IdentificationSettings,
+    eng: EngineModel,
+) -> tuple[float, dict[float, float], tuple[AlphaFit, ...], LinkedModel]:
+    """Ridge level (given or chosen on the tuning run), point models and linked model."""
+    ridge, scores = (
+        (s.ridge, {}) if s.ridge is not None else _select_ridge(u, y, points, indices, s, eng)
+    )
+    fits = _fit_points(u, y, points, indices, s, ridge)
+    return ridge, scores, fits, _link(points, fits, s)
 
 
 def _fit_points(
@@ -343,14 +349,7 @@ def _select_ridge(
     for ridge in s.ridge_candidates:
         fits = _fit_points(u, y, points, indices, s, ridge)
         try:
-            linked = link_point_models(
-                points,
-                fits,
-                max_degree=s.max_degree,
-                basis=s.basis,
-                input_names=INPUTS,
-                output_names=PAPER_OUTPUTS,
-            )
+            linked = _link(points, fits, s)
         except Exception:  # a regression that cannot be fitted disqualifies the level
             free[ridge] = one_step[ridge] = float("inf")
             continue
