@@ -354,3 +354,18 @@ def test_identify_refuses_bad_arguments_before_any_work(
     assert err.startswith("error: ")
     assert match in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_cache_dir_falls_back_when_home_is_unusable(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from ssme_detect import cache
+
+    monkeypatch.delenv("SSME_DETECT_CACHE", raising=False)
+    monkeypatch.setattr(
+        cache.Path, "home", classmethod(lambda cls: (_ for _ in ()).throw(RuntimeError("no home")))
+    )
+    monkeypatch.setattr(cache.tempfile, "gettempdir", lambda: str(tmp_path))
+    assert cache.cache_dir() == tmp_path / "ssme-detect-cache"
+    monkeypatch.setenv("SSME_DETECT_CACHE", str(tmp_path / "mine"))
+    assert cache.cache_dir() == tmp_path / "mine"

@@ -365,8 +365,13 @@ def identify(
                 )
             )
     json_file, npz_file = res.linked.save(out)
-    cached = cache_dir() / (cache_key("linked", settings.to_dict()) + ".json")
-    res.linked.save(cached)
+    cached: Path | None = None
+    try:
+        cached = cache_dir() / (cache_key("linked", settings.to_dict()) + ".json")
+        res.linked.save(cached)
+    except OSError as exc:  # the cache is a convenience: never lose the result over it
+        con.print(f"[yellow]warning: could not write the cache ({exc})[/yellow]")
+        cached = None
     elapsed = time.perf_counter() - t0
     sel = res.selection
     result = {
@@ -390,7 +395,7 @@ def identify(
         "global_linear_order": res.global_model.order,
         "global_linear_order_scores": res.global_order_scores,
         "model_files": [str(json_file), str(npz_file)],
-        "cache": str(cached),
+        "cache": str(cached) if cached is not None else None,
         "figures": figs,
         "elapsed_s": elapsed,
     }
