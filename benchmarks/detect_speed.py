@@ -52,6 +52,8 @@ def main() -> None:
         "chi2": lambda: NPThreshold(cov, 1e-3),
     }
     r1 = rng.normal(size=(20_000, 4))
+    for make in dets.values():  # compile / load the kernels before timing anything
+        make().run(r1[None, :100])
     streaming = {}
     for name, make in dets.items():
         det = make()
@@ -62,9 +64,12 @@ def main() -> None:
         det = make()
         n = args.samples if name != "glr" else max(args.samples // 50, 1000)
         r = rng.normal(size=(args.streams, n, 4))
-        t0 = time.perf_counter()
-        det.run(r)
-        batch[name] = args.streams * n / (time.perf_counter() - t0)
+        best = float("inf")
+        for _ in range(2):  # best of two: the machine is shared
+            t0 = time.perf_counter()
+            det.run(r)
+            best = min(best, time.perf_counter() - t0)
+        batch[name] = args.streams * n / best
 
     model = random_alpha_model(
         AlphaStructure((1, 1, 1, 1), 2), np.random.default_rng(1), spectral_radius=0.8

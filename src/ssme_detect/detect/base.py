@@ -175,12 +175,29 @@ class SequentialDetector(ABC):
         if self._state is None:
             self._state = self._initial_state(1)
         before = self._state
-        self._state, stat, alarm, _ = self._advance(self._state, arr)
+        self._state, stat, alarm, _ = self._run_block(self._state, arr[:, None, :])
         k = self._k
         self._k += 1
-        if alarm[0]:
-            return Alarm(k, float(stat[0]), self.name, self._alarm_info(before, 0))
+        if alarm[0, 0]:
+            return Alarm(k, float(stat[0, 0]), self.name, self._alarm_info(before, 0))
         return None
+
+    def _run_block(
+        self, state: dict[str, np.ndarray], arr: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+        """Advance every stream over a block ``(n_streams, n_samples, dim)``.
+
+        The default steps through time with :meth:`_step`; detectors with a compiled
+        recursion override this one method, which both :meth:`update` and :meth:`run`
+        call, so streaming and batch still share one implementation.
+        """
+        n_runs, n_samples, _ = arr.shape
+        stat = np.empty((n_runs, n_samples))
+        alarm = np.zeros((n_runs, n_samples), dtype=bool)
+        skipped = np.zeros((n_runs, n_samples), dtype=bool)
+        for k in range(n_samples):
+            state, stat[:, k], alarm[:, k], skipped[:, k] = self._advance(state, arr[:, k])
+        return state, stat, alarm, skipped
 
     def run(self, r: np.ndarray, *, carry: bool = False) -> DetectionResult:
         """Run on whole records ``(n_samples, dim)`` or ``(n_runs, n_samples, dim)``.
@@ -193,9 +210,6 @@ class SequentialDetector(ABC):
         """
         arr, _ = self._check(r)
         n_runs, n_samples, _ = arr.shape
-        stat = np.empty((n_runs, n_samples))
-        alarm = np.zeros((n_runs, n_samples), dtype=bool)
-        skipped = np.zeros((n_runs, n_samples), dtype=bool)
         if self.memoryless:
             flat = arr.reshape(n_runs * n_samples, self.dim)
             _, st, al, sk = self._advance(self._initial_state(flat.shape[0]), flat)
@@ -215,8 +229,7 @@ class SequentialDetector(ABC):
             state = self._state
         else:
             state = self._initial_state(n_runs)
-        for k in range(n_samples):
-            state, stat[:, k], alarm[:, k], skipped[:, k] = self._advance(state, arr[:, k])
+        state, stat, alarm, skipped = self._run_block(state, arr)
         if carry:
             self._state = state
             self._k += n_samples

@@ -13,8 +13,6 @@ integral equation, or Siegmund's approximation). CUSUM is optimal in Lorden's se
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from .._validate import check_positive
@@ -22,11 +20,12 @@ from ..errors import ConfigError
 from .arl import threshold_for_arl0
 from .base import SequentialDetector
 from .gaussian import GaussianShift
+from .kernels import CUSUM_KIND, LLRRecursion
 
 __all__ = ["CUSUM"]
 
 
-class CUSUM(SequentialDetector):
+class CUSUM(LLRRecursion, SequentialDetector):
     """CUSUM for a Gaussian mean shift.
 
     Parameters
@@ -54,6 +53,9 @@ class CUSUM(SequentialDetector):
         self.two_sided = bool(two_sided)
         self._w = shift.weights
         self._kl = shift.kl
+        self._kind = CUSUM_KIND
+        self._upper = self.h
+        self._lower = -np.inf
 
     @classmethod
     def from_arl0(
@@ -69,23 +71,3 @@ class CUSUM(SequentialDetector):
         b = float(np.sqrt(2.0 * shift.kl))
         h = threshold_for_arl0(arl0, b, two_sided=two_sided, method=method)
         return cls(shift, h, two_sided=two_sided, restart=restart)
-
-    def _initial_state(self, n_streams: int) -> dict[str, np.ndarray]:
-        z = np.zeros(n_streams)
-        return {"g_pos": z, "g_neg": z.copy(), "stat": z.copy()}
-
-    def _step(
-        self, state: dict[str, np.ndarray], r: np.ndarray
-    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
-        proj = r @ self._w
-        g_pos = np.maximum(state["g_pos"] + (proj - self._kl), 0.0)
-        if self.two_sided:
-            g_neg = np.maximum(state["g_neg"] - (proj + self._kl), 0.0)
-            stat = np.maximum(g_pos, g_neg)
-        else:
-            g_neg = state["g_neg"]
-            stat = g_pos
-        return {"g_pos": g_pos, "g_neg": g_neg, "stat": stat}, stat, stat >= self.h
-
-    def _alarm_info(self, state: dict[str, np.ndarray], i: int) -> dict[str, Any]:
-        return {"side": "+" if state["g_pos"][i] >= state["g_neg"][i] else "-"}

@@ -28,6 +28,7 @@ from .._validate import check_in_range
 from ..errors import ConfigError, DataError, describe
 from .base import SequentialDetector
 from .gaussian import GaussianShift
+from .kernels import SPRT_KIND, LLRRecursion
 
 __all__ = ["SPRT", "SPRTDecisions", "wald_asn"]
 
@@ -63,7 +64,7 @@ class SPRTDecisions:
     n_samples: np.ndarray
 
 
-class SPRT(SequentialDetector):
+class SPRT(LLRRecursion, SequentialDetector):
     """Wald's SPRT for a Gaussian mean shift, repeated for monitoring.
 
     Parameters
@@ -96,24 +97,9 @@ class SPRT(SequentialDetector):
         self.two_sided = bool(two_sided)
         self._w = shift.weights
         self._kl = shift.kl
-
-    def _initial_state(self, n_streams: int) -> dict[str, np.ndarray]:
-        z = np.zeros(n_streams)
-        return {"s_pos": z, "s_neg": z.copy(), "stat": z.copy()}
-
-    def _step(
-        self, state: dict[str, np.ndarray], r: np.ndarray
-    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
-        proj = r @ self._w
-        s_pos = state["s_pos"] + proj - self._kl
-        s_neg = state["s_neg"] - proj - self._kl if self.two_sided else state["s_neg"]
-        stat = np.maximum(s_pos, s_neg) if self.two_sided else s_pos
-        alarm = stat >= self.upper
-        # H0 accepted on a side: that side restarts (monitoring)
-        s_pos = np.where(s_pos <= self.lower, 0.0, s_pos)
-        if self.two_sided:
-            s_neg = np.where(s_neg <= self.lower, 0.0, s_neg)
-        return {"s_pos": s_pos, "s_neg": s_neg, "stat": stat}, stat, alarm
+        self._kind = SPRT_KIND
+        self._upper = self.upper
+        self._lower = self.lower
 
     def decide(self, r: np.ndarray) -> SPRTDecisions:
         """Run one (one-sided, non-restarted) test per record until a boundary is crossed.
