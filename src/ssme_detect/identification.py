@@ -22,10 +22,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
+from .data import Run
 from .engine import EngineModel, RequestProfile, SSMEPlant, paper_profile, simulate, trim
 from .engine.plant import PAPER_OUTPUTS
 from .errors import ConfigError
@@ -154,11 +156,21 @@ def _grid(s: IdentificationSettings) -> list[tuple[float, float]]:
     return [(float(p), float(m)) for p in powers for m in mrs]
 
 
+@lru_cache(maxsize=8)
+def _profile_run(model: EngineModel, profile: RequestProfile, dt: float) -> Run:
+    """The nominal engine flying ``profile`` (replay, noise-free), simulated once.
+
+    The ridge candidates, the comparison structure, the command deviations and the
+    figures all score models on the same runs of the paper and validation profiles.
+    """
+    return simulate(profile, noise="none", model=model, dt=dt)
+
+
 def command_deviation_from_trim(
     model: EngineModel, profile: RequestProfile, dt: float = 0.04, n_points: int = 41
 ) -> list[float]:
     """Largest |command - trim(request)| of each valve over ``profile`` (replay run) [deg]."""
-    run = simulate(profile, noise="none", model=model, dt=dt)
+    run = _profile_run(model, profile, dt)
     idx = np.unique(np.linspace(0, run.n_samples - 1, n_points).astype(int))
     power, mr = profile.at(run.t_s[idx])
     u0 = np.array(
@@ -179,7 +191,7 @@ def evaluate_on_profile(
     dt: float = 0.04,
 ) -> ProfileEvaluation:
     """Run the engine on ``profile`` (replay, noise-free) and score the models on it."""
-    run = simulate(profile, noise="none", model=model, dt=dt)
+    run = _profile_run(model, profile, dt)
     y = run.select(list(PAPER_OUTPUTS), truth=True)
     u = run.select(list(INPUTS), truth=True)
     power, mr = profile.at(run.t_s)

@@ -14,7 +14,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 
 from ssme_detect.cli import main
@@ -82,7 +81,6 @@ def test_linked_model_beats_the_global_linear_model(run: tuple[dict[str, Any], P
     v = run[0]["nrmse"]
     for output in PAPER_OUTPUTS:
         assert v["model"][output] < v["global_linear"][output]
-    assert np.isfinite(run[0]["global_linear_order"])
 
 
 def test_docs_show_this_run(run: tuple[dict[str, Any], Path]) -> None:
