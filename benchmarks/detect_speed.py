@@ -29,11 +29,15 @@ from ssme_detect.ident.alpha import AlphaStructure, random_alpha_model
 from ssme_detect.residuals import StateVariableFilter
 
 
-def _per_sample(fn, n: int) -> float:  # type: ignore[no-untyped-def]
-    t0 = time.perf_counter()
-    for k in range(n):
-        fn(k)
-    return (time.perf_counter() - t0) / n
+def _per_sample(fn, n: int, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]
+    """Seconds per call of ``fn(k)``, best of ``repeats`` passes (the machine is shared)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(n):
+            fn(k)
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
 
 
 def main() -> None:

@@ -42,6 +42,7 @@ import numpy as np
 
 from .errors import ConfigError, DataError, describe
 from .ident.schedule import ScheduledMatrices
+from .residual_kernels import residual_block, stream_step
 
 __all__ = [
     "ResidualGenerator",
@@ -89,35 +90,13 @@ class ResidualResult:
     state: np.ndarray
 
 
-def _step(
-    mats: ScheduledMatrices, x: np.ndarray, f: np.ndarray, u: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """One step for a batch of runs: ``x`` (R, n), ``f`` (R, p), ``u`` (R, m) -> (x', y')."""
-    dy = f - mats.y0
-    du = u - mats.u0
-    x_next = (
-        x @ mats.a0.T
-        + np.einsum("...np,...p->...n", mats.gain, dy)
-        + np.einsum("...nm,...m->...n", mats.b, du)
-    )
-    y_next = mats.y0 + np.einsum("...pn,...n->...p", mats.c, x_next)
-    return x_next, y_next
-
-
-def _take(mats: ScheduledMatrices, k: int | slice) -> ScheduledMatrices:
-    """Matrices of time index ``k`` when they carry a time axis (axis 1), else as is."""
-
-    def pick(a: np.ndarray, core: int) -> np.ndarray:
-        return a[:, k] if a.ndim == core + 2 else a
-
-    return ScheduledMatrices(
-        mats.a0,
-        pick(mats.gain, 2),
-        pick(mats.b, 2),
-        pick(mats.c, 2),
-        pick(mats.y0, 1),
-        pick(mats.u0, 1),
-    )
+def _full(a: np.ndarray, lead: tuple[int, int], core: int) -> np.ndarray:
+    """``a`` broadcast to ``lead + core shape``: the run and time axes of a block."""
+    if a.ndim == core + 2:
+        return a
+    if a.ndim == core + 1:  # a run axis but no time axis
+        return np.broadcast_to(a[:, None], lead + a.shape[1:])
+    return np.broadcast_to(a, lead + a.shape)
 
 
 class ResidualGenerator:
@@ -142,6 +121,8 @@ class ResidualGenerator:
         self.model = model
         self._x: np.ndarray | None = None
         self._y_hat: np.ndarray | None = None
+        self._mats: ScheduledMatrices | None = None
+        self._mats_key: bytes | None = None
 
     # -- validation ---------------------------------------------------------------
     def _check(
@@ -197,14 +178,27 @@ class ResidualGenerator:
         states = np.empty((n_runs, n_samples, n))
         x = np.zeros((n_runs, n))
         y_hat = self._initial_prediction(r, n_runs)
+        u = np.ascontiguousarray(u)
+        y = np.ascontiguousarray(y)
         for k0 in range(0, n_samples, _CHUNK):
             k1 = min(k0 + _CHUNK, n_samples)
             mats = self.model.scheduled(None if r is None else r[:, k0:k1])
-            for k in range(k0, k1):
-                pred[:, k] = y_hat
-                states[:, k] = x
-                f = y[:, k] if self.feeds_measurement else y_hat
-                x, y_hat = _step(_take(mats, k - k0), x, f, u[:, k])
+            lead = (n_runs, k1 - k0)
+            residual_block(
+                np.ascontiguousarray(mats.a0),
+                _full(mats.gain, lead, 2),
+                _full(mats.b, lead, 2),
+                _full(mats.c, lead, 2),
+                _full(mats.y0, lead, 1),
+                _full(mats.u0, lead, 1),
+                u[:, k0:k1],
+                y[:, k0:k1],
+                self.feeds_measurement,
+                x,
+                y_hat,
+                pred[:, k0:k1],
+                states[:, k0:k1],
+            )
         res = ResidualResult(pred, y - pred, states)
         if single:
             return ResidualResult(res.prediction[0], res.residual[0], res.state[0])
@@ -220,27 +214,120 @@ class ResidualGenerator:
         self._x = None
         self._y_hat = None
 
+    def _matrices_at(self, r: np.ndarray | None) -> ScheduledMatrices:
+        """Contiguous matrices at schedule ``r`` (one stream), reused while ``r`` holds."""
+        if not self.model.needs_schedule:
+            key = b""
+        else:
+            if r is None:
+                raise DataError(
+                    "r (the schedule, e.g. requested power and MR) is required for a linked "
+                    "model; got None"
+                )
+            key = r.tobytes()
+        if self._mats_key != key or self._mats is None:
+            m = self.model.scheduled(r if self.model.needs_schedule else None)
+            self._mats = ScheduledMatrices(
+                *(
+                    np.ascontiguousarray(a, dtype=np.float64)
+                    for a in (m.a0, m.gain, m.b, m.c, m.y0, m.u0)
+                )
+            )
+            self._mats_key = key
+        return self._mats
+
     def update(
         self, u: np.ndarray, y: np.ndarray, r: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Process one sample; return ``(prediction, residual)`` of this sample.
 
-        ``u`` ``(m,)``, ``y`` ``(p,)`` (or with a leading run axis), ``r`` the schedule.
+        ``u`` ``(m,)``, ``y`` ``(p,)`` and the schedule ``r`` ``(n_schedule,)`` for one
+        stream; with a leading run axis (``(R, m)`` and so on) for several streams at once.
         """
-        u2 = np.atleast_2d(np.asarray(u, dtype=np.float64))
-        y2 = np.atleast_2d(np.asarray(y, dtype=np.float64))
-        r2 = None if r is None else np.atleast_2d(np.asarray(r, dtype=np.float64))
-        uu, yy, rr, _ = self._check(u2[:, None], y2[:, None], None if r2 is None else r2[:, None])
+        uu = np.asarray(u, dtype=np.float64)
+        yy = np.asarray(y, dtype=np.float64)
+        if uu.ndim != 1:
+            return self._update_streams(uu, yy, r)
+        m, p = self.model.n_inputs, self.model.n_outputs
+        if uu.shape[0] != m:
+            raise DataError(f"u must have shape ({m},) for one stream; got {describe(u)}")
+        if yy.shape != (p,):
+            raise DataError(f"y must have shape ({p},) to match u; got {describe(y)}")
+        rr = None
+        if r is not None and self.model.needs_schedule:
+            rr = np.asarray(r, dtype=np.float64)
+            if rr.ndim != 1 or not np.all(np.isfinite(rr)):
+                raise DataError(f"r must be a finite vector for one stream; got {describe(r)}")
+        mats = self._matrices_at(rr)
         if self._x is None or self._y_hat is None:
-            self._x = np.zeros((uu.shape[0], self.model.n_states))
-            self._y_hat = self._initial_prediction(rr, uu.shape[0])
-        y_hat = self._y_hat
-        mats = self.model.scheduled(None if rr is None else rr[:, 0])
-        f = yy[:, 0] if self.feeds_measurement else y_hat
-        self._x, self._y_hat = _step(mats, self._x, f, uu[:, 0])
-        squeeze = np.ndim(u) == 1
-        res = yy[:, 0] - y_hat
-        return (y_hat[0], res[0]) if squeeze else (y_hat, res)
+            self._x = np.zeros((1, self.model.n_states))
+            self._y_hat = mats.y0.reshape(1, p).copy()
+        elif self._x.shape[0] != 1:
+            raise DataError(
+                f"this generator streams {self._x.shape[0]} runs; got one sample (call reset())"
+            )
+        pred = np.empty(p)
+        res = np.empty(p)
+        code = stream_step(
+            mats.a0,
+            mats.gain,
+            mats.b,
+            mats.c,
+            mats.y0,
+            mats.u0,
+            uu,
+            yy,
+            self.feeds_measurement,
+            self._x[0],
+            self._y_hat[0],
+            pred,
+            res,
+        )
+        if code:
+            name = "u" if code == 1 else "y"
+            raise DataError(
+                f"{name} must be finite (no NaN or inf); got {describe(u if code == 1 else y)}"
+            )
+        return pred, res
+
+    def _update_streams(
+        self, u: np.ndarray, y: np.ndarray, r: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`update` for a leading run axis: one block of one sample per stream."""
+        r2 = None if r is None else np.atleast_2d(np.asarray(r, dtype=np.float64))
+        uu, yy, rr, _ = self._check(
+            np.atleast_2d(u)[:, None],
+            np.atleast_2d(y)[:, None],
+            None if r2 is None else r2[:, None],
+        )
+        n_runs = uu.shape[0]
+        if self._x is None or self._y_hat is None:
+            self._x = np.zeros((n_runs, self.model.n_states))
+            self._y_hat = self._initial_prediction(rr, n_runs)
+        elif self._x.shape[0] != n_runs:
+            raise DataError(
+                f"this generator streams {self._x.shape[0]} runs; got {n_runs} (call reset())"
+            )
+        mats = self.model.scheduled(None if rr is None else rr)
+        lead = (n_runs, 1)
+        pred = np.empty((n_runs, 1, self.model.n_outputs))
+        states = np.empty((n_runs, 1, self.model.n_states))
+        residual_block(
+            np.ascontiguousarray(mats.a0),
+            _full(mats.gain, lead, 2),
+            _full(mats.b, lead, 2),
+            _full(mats.c, lead, 2),
+            _full(mats.y0, lead, 1),
+            _full(mats.u0, lead, 1),
+            np.ascontiguousarray(uu),
+            np.ascontiguousarray(yy),
+            self.feeds_measurement,
+            self._x,
+            self._y_hat,
+            pred,
+            states,
+        )
+        return pred[:, 0], yy[:, 0] - pred[:, 0]
 
 
 class StateVariableFilter(ResidualGenerator):

@@ -20,10 +20,47 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["CUSUM_KIND", "SPRT_KIND", "llr_block"]
+from ..errors import DataError, describe
+from .base import Alarm
+
+__all__ = ["CUSUM_KIND", "SPRT_KIND", "LLRRecursion", "llr_block", "llr_step", "llr_update"]
 
 CUSUM_KIND = 0
 SPRT_KIND = 1
+
+
+@njit(cache=True)
+def llr_step(
+    a: float,
+    b: float,
+    sp: float,
+    sn: float,
+    kind: int,
+    two_sided: bool,
+    restart: bool,
+    upper: float,
+    lower: float,
+) -> tuple[float, float, float, bool]:
+    """One sample: the sides ``(a, b)`` after the ratios ``sp``/``sn``, statistic, alarm."""
+    if kind == 0:
+        a = max(0.0, a + sp)
+        if two_sided:
+            b = max(0.0, b + sn)
+    else:
+        a = a + sp
+        if two_sided:
+            b = b + sn
+    cur = max(a, b) if two_sided else a
+    fired = cur >= upper
+    if kind == 1:
+        if a <= lower:
+            a = 0.0
+        if two_sided and b <= lower:
+            b = 0.0
+    if fired and restart:
+        a = 0.0
+        b = 0.0
+    return a, b, cur, fired
 
 
 @njit(cache=True)
@@ -60,29 +97,49 @@ def llr_block(
                 skipped[i, k] = True
                 continue
             skipped[i, k] = False
-            if kind == 0:
-                a = max(0.0, a + sp)
-                if two_sided:
-                    b = max(0.0, b + s_neg[i, k])
-            else:
-                a = a + sp
-                if two_sided:
-                    b = b + s_neg[i, k]
-            cur = max(a, b) if two_sided else a
-            fired = cur >= upper
+            a, b, cur, fired = llr_step(
+                a, b, sp, s_neg[i, k], kind, two_sided, restart, upper, lower
+            )
             alarm[i, k] = fired
             stat[i, k] = cur
-            if kind == 1:
-                if a <= lower:
-                    a = 0.0
-                if two_sided and b <= lower:
-                    b = 0.0
-            if fired and restart:
-                a = 0.0
-                b = 0.0
         state[i, 0] = a
         state[i, 1] = b
         last[i] = cur
+
+
+@njit(cache=True)
+def llr_update(
+    r: np.ndarray,
+    w: np.ndarray,
+    kl: float,
+    kind: int,
+    two_sided: bool,
+    restart: bool,
+    upper: float,
+    lower: float,
+    state: np.ndarray,
+    last: np.ndarray,
+) -> int:
+    """One sample ``r`` ``(p,)`` of one stream, in place on ``state`` ``(2,)``/``last`` ``(1,)``.
+
+    Returns 1 on an alarm, 0 without, 2 for a skipped (NaN) sample and -1 for an
+    infinite one (nothing changes then).
+    """
+    proj = 0.0
+    for j in range(r.shape[0]):
+        v = r[j]
+        if math.isinf(v):
+            return -1
+        proj += v * w[j]
+    if math.isnan(proj):
+        return 2
+    a, b, cur, fired = llr_step(
+        state[0], state[1], proj - kl, -proj - kl, kind, two_sided, restart, upper, lower
+    )
+    state[0] = a
+    state[1] = b
+    last[0] = cur
+    return 1 if fired else 0
 
 
 class LLRRecursion:
@@ -101,6 +158,9 @@ class LLRRecursion:
     _lower: float
     two_sided: bool
     restart: bool
+    name: str
+    _k: int
+    _state: dict[str, np.ndarray] | None
 
     def _initial_state(self, n_streams: int) -> dict[str, np.ndarray]:
         return {"sides": np.zeros((n_streams, 2)), "stat": np.zeros(n_streams)}
@@ -137,3 +197,31 @@ class LLRRecursion:
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
         new, stat, alarm, _ = self._run_block(state, r[:, None, :])
         return new, stat[:, 0], alarm[:, 0]
+
+    def update(self, r: np.ndarray | float) -> Alarm | None:
+        """One sample of one stream, through the compiled step :func:`llr_update`."""
+        arr = np.asarray(r, dtype=np.float64)
+        if arr.size != self._w.shape[0]:
+            raise DataError(f"a sample must have {self._w.shape[0]} values; got {describe(r)}")
+        if self._state is None:
+            self._state = self._initial_state(1)
+        sides, last = self._state["sides"], self._state["stat"]
+        code = llr_update(
+            arr.reshape(-1),
+            self._w,
+            self._kl,
+            self._kind,
+            self.two_sided,
+            self.restart,
+            self._upper,
+            self._lower,
+            sides[0],
+            last,
+        )
+        if code < 0:
+            raise DataError("residuals must not be infinite (NaN marks a missing sample)")
+        k = self._k
+        self._k += 1
+        if code == 1:
+            return Alarm(k, float(last[0]), self.name, {})
+        return None

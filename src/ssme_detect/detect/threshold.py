@@ -31,8 +31,8 @@ import numpy as np
 from scipy.stats import binom, chi2, norm
 
 from ..errors import ConfigError, DataError, describe
-from .base import SequentialDetector
-from .gaussian import cholesky_factor, whiten
+from .base import Alarm, SequentialDetector
+from .gaussian import cholesky_factor
 
 __all__ = ["NPThreshold"]
 
@@ -77,6 +77,7 @@ class NPThreshold(SequentialDetector):
         self.mode = mode
         self.alpha = _alpha(alpha)
         self._chol = chol
+        self._linv = np.linalg.inv(chol)  # whitening z = L^-1 r as one matrix product
         self._sigma = np.sqrt(np.diag(chol @ chol.T))
         if threshold is not None:
             self.threshold = np.asarray(threshold, dtype=np.float64)
@@ -91,7 +92,7 @@ class NPThreshold(SequentialDetector):
         :math:`\\max_i |r_i|/\\sigma_i`."""
         r = np.asarray(r, dtype=np.float64)
         if self.mode == "chi2":
-            z = whiten(r, self._chol)
+            z = r @ self._linv.T
             return np.sum(z * z, axis=-1)
         return np.max(np.abs(r) / self._sigma, axis=-1)
 
@@ -122,6 +123,20 @@ class NPThreshold(SequentialDetector):
 
     def _initial_state(self, n_streams: int) -> dict[str, np.ndarray]:
         return {"stat": np.zeros(n_streams)}
+
+    def update(self, r: np.ndarray | float) -> Alarm | None:
+        """One sample: the same statistic and policy as :meth:`run`, without batch set-up."""
+        arr = np.asarray(r, dtype=np.float64).reshape(-1)
+        if arr.shape[0] != self.dim:
+            raise DataError(f"a sample must have {self.dim} values; got {describe(r)}")
+        stat = float(self.statistic(arr))
+        if not math.isfinite(stat) and np.isinf(arr).any():
+            raise DataError("residuals must not be infinite (NaN marks a missing sample)")
+        k = self._k
+        self._k += 1
+        if stat > self.threshold:  # a NaN sample (missing) compares False: skipped
+            return Alarm(k, stat, self.name, {})
+        return None
 
     def _step(
         self, state: dict[str, np.ndarray], r: np.ndarray
