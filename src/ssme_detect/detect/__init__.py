@@ -12,6 +12,7 @@ from .cusum import CUSUM
 from .gaussian import GaussianShift, cholesky_factor, whiten
 from .glr import GLR, GLREstimate
 from .kalman import InnovationsResult, KalmanInnovations, MMAEResult, mmae_bank
+from .signature import fault_signature
 from .sprt import SPRT, SPRTDecisions, wald_asn
 from .store import load_detector, save_detector
 from .threshold import NPThreshold
@@ -35,6 +36,7 @@ __all__ = [
     "cholesky_factor",
     "cusum_arl",
     "false_alarm_rate",
+    "fault_signature",
     "llr_cusum_arl",
     "load_detector",
     "mmae_bank",

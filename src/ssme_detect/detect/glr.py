@@ -35,6 +35,7 @@ from .._validate import check_positive
 from ..errors import ConfigError, DataError, describe
 from .base import SequentialDetector
 from .gaussian import cholesky_factor, whiten
+from .glr_kernel import glr_block, glr_scan
 
 __all__ = ["GLR", "GLREstimate"]
 
@@ -99,35 +100,31 @@ class GLR(SequentialDetector):
             )
         self.q = g.shape[2]
         self._chol = chol
+        self._linv = np.linalg.inv(chol)  # whitening z = L^-1 r as one matrix product
+        self._is_step = bool(np.all(g == g[0]))
         # whitened signatures W_i = L^-1 G_i, and C_n = sum_{i<n} W_i' W_i for n = 1..M
         self._w = np.stack([whiten(g[i].T, chol).T for i in range(window)])
         c = np.cumsum(np.einsum("ipq,ipr->iqr", self._w, self._w), axis=0)
-        try:
-            self._c_inv = np.linalg.inv(c)  # small q x q, once, from well-posed C_n
-        except np.linalg.LinAlgError:
-            raise ConfigError("the signature makes C singular: it is not detectable") from None
-        if np.any(np.linalg.eigvalsh(c[0]) <= 0):
-            raise ConfigError("the signature's first sample must excite every component")
+        # windows whose C_n is singular (a signature that starts at zero, e.g. an input
+        # fault seen one sample late) carry no estimate: their C_n^-1 is set to 0, so their
+        # statistic is 0 and the scan passes them over
+        eig = np.linalg.eigvalsh(c)
+        ok = eig.min(axis=1) > 1e-9 * max(float(eig.max()), 1e-300)
+        if not ok[-1]:
+            raise ConfigError(
+                "the signature makes C singular over the whole window: some fault component "
+                "leaves no trace on the residuals (it is not detectable)"
+            )
+        self._c_inv = np.zeros_like(c)
+        self._c_inv[ok] = np.linalg.inv(c[ok])
+        self._is_step = self._is_step and bool(ok[0])
+        self._first = int(np.argmax(ok))  # the shortest informative window is first + 1
+        w0 = self._w[0]
+        self._proj = (
+            w0 @ np.linalg.inv(w0.T @ w0) @ w0.T if self._is_step else np.zeros((p, p))
+        )  # P = W (W'W)^-1 W' (step case)
 
     # -- core ------------------------------------------------------------------------------
-    def _scan(self, z: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """For buffers ``z`` (R, M, p) of whitened residuals (oldest first) holding ``count``
-        valid samples: best statistic, its window length and its d vector."""
-        n_runs = z.shape[0]
-        m = self.window
-        best = np.full(n_runs, -np.inf)
-        best_n = np.ones(n_runs, dtype=int)
-        best_d = np.zeros((n_runs, self.q))
-        for n in range(1, m + 1):
-            seg = z[:, m - n :, :]  # the last n samples, aligned with W_0 .. W_{n-1}
-            d = np.einsum("rip,ipq->rq", seg, self._w[:n])
-            stat = np.einsum("rq,qs,rs->r", d, self._c_inv[n - 1], d)
-            ok = (n <= count) & (stat > best)
-            best = np.where(ok, stat, best)
-            best_n = np.where(ok, n, best_n)
-            best_d = np.where(ok[:, None], d, best_d)
-        return np.maximum(best, 0.0), best_n, best_d
-
     def _initial_state(self, n_streams: int) -> dict[str, np.ndarray]:
         return {
             "z": np.zeros((n_streams, self.window, self.dim)),
@@ -136,17 +133,38 @@ class GLR(SequentialDetector):
             "n": np.ones(n_streams),
         }
 
+    def _run_block(
+        self, state: dict[str, np.ndarray], arr: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+        zw = np.ascontiguousarray(arr @ self._linv.T)  # a NaN channel leaves a NaN in z
+        new = {key: val.copy() for key, val in state.items()}
+        shape = arr.shape[:2]
+        stat = np.empty(shape)
+        alarm = np.empty(shape, dtype=np.bool_)
+        skipped = np.empty(shape, dtype=np.bool_)
+        glr_block(
+            zw,
+            self._w,
+            self._c_inv,
+            self._proj,
+            self._is_step,
+            self.threshold,
+            self.restart,
+            new["z"],
+            new["count"],
+            new["stat"],
+            new["n"],
+            stat,
+            alarm,
+            skipped,
+        )
+        return new, stat, alarm, skipped
+
     def _step(
         self, state: dict[str, np.ndarray], r: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
-        z = np.concatenate([state["z"][:, 1:], whiten(r, self._chol)[:, None, :]], axis=1)
-        count = np.minimum(state["count"] + 1, self.window)
-        stat, n, _ = self._scan(z, count)
-        return (
-            {"z": z, "count": count, "stat": stat, "n": n.astype(float)},
-            stat,
-            stat >= self.threshold,
-        )
+        new, stat, alarm, _ = self._run_block(state, r[:, None, :])
+        return new, stat[:, 0], alarm[:, 0]
 
     def _alarm_info(self, state: dict[str, np.ndarray], i: int) -> dict[str, Any]:
         return {"note": "use GLR.estimate for onset and magnitude (at-alarm values are biased)"}
@@ -173,24 +191,25 @@ class GLR(SequentialDetector):
         seg = arr[start : end + 1]
         if not np.all(np.isfinite(seg)):
             seg = np.where(np.isfinite(seg), seg, 0.0)  # dropouts contribute nothing
-        z = np.zeros((1, self.window, self.dim))
-        z[0, self.window - seg.shape[0] :] = whiten(seg, self._chol)
-        stat, n, d = self._scan(z, np.array([seg.shape[0]]))
-        n_win = int(n[0])
+        z = np.zeros((self.window, self.dim))
+        z[self.window - seg.shape[0] :] = seg @ self._linv.T
+        best, n_win = glr_scan(z, seg.shape[0], self._w, self._c_inv, self._proj, self._is_step)
+        stat = float(best)
+        d = np.einsum("ip,ipq->q", z[self.window - n_win :], self._w[:n_win])
         onset = end - n_win + 1
         if guard < 0:
             raise ConfigError(f"guard must be >= 0; got {guard}")
         if guard == 0:
             cov = self._c_inv[n_win - 1]
-            return GLREstimate(onset, cov @ d[0], cov, float(stat[0]))
+            return GLREstimate(onset, cov @ d, cov, stat)
         if guard >= n_win:
             raise DataError(
                 f"guard={guard} leaves no sample between the estimated onset ({onset}) and "
                 f"end ({end}); estimate later or use a smaller guard"
             )
-        zz = z[0, self.window - n_win + guard :]  # samples onset+guard .. end
+        zz = z[self.window - n_win + guard :]  # samples onset+guard .. end
         w = self._w[guard:n_win]
         dd = np.einsum("ip,ipq->q", zz, w)
         cc = np.einsum("ipq,ipr->qr", w, w)
         cov = np.linalg.inv(cc)
-        return GLREstimate(onset, cov @ dd, cov, float(stat[0]))
+        return GLREstimate(onset, cov @ dd, cov, stat)
