@@ -8,6 +8,8 @@ from scipy.stats import chi2
 
 from ssme_detect.detect import NPThreshold
 from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.ident.alpha import AlphaStructure, random_alpha_model
+from ssme_detect.residuals import StateSpaceModel, StateVariableFilter
 
 COV = np.array(
     [[4.0, 1.2, 0.0, 0.3], [1.2, 1.0, 0.1, 0.0], [0.0, 0.1, 2.0, 0.5], [0.3, 0.0, 0.5, 1.5]]
@@ -87,3 +89,31 @@ def test_streaming_chunked_and_batch_agree() -> None:
     det.reset()
     idx = [a.index for a in (det.update(x) for x in r[0]) if a is not None]
     assert idx == list(np.nonzero(batch.alarm[0])[0])
+
+
+@pytest.mark.parametrize("alpha", [1e-2, 1e-3])
+def test_on_deadbeat_filter_residuals(alpha: float) -> None:
+    # the residual of the deadbeat filter (eq. 11) of an exact model with white
+    # measurement noise v is the moving average dy1(n) = v(n) - sum_{i=1}^{mu} M_i v(n-i),
+    # M_i = C A0^(i-1) L, so its covariance is S = s^2 (I + sum_i M_i M_i'); the
+    # exceedance indicators are mu-dependent, so the variance of their mean is
+    # (gamma_0 + 2 sum_{k=1}^{mu} gamma_k) / n, with the gammas estimated from the run
+    model = random_alpha_model(AlphaStructure((2, 1, 1), 2), 7, spectral_radius=0.8)
+    mu, sigma, n = model.structure.mu, 0.05, 1_000_000
+    rng = np.random.default_rng(int(1 / alpha) + 1)
+    u = rng.normal(size=(n, 2))
+    y = StateSpaceModel(model).run(u, np.zeros((n, 3))).prediction
+    y += sigma * rng.normal(size=y.shape)
+    res = StateVariableFilter(model).run(u, y).residual[mu:]
+    m_i = [model.c @ np.linalg.matrix_power(model.a0, i - 1) @ model.l for i in range(1, mu + 1)]
+    s = sigma**2 * (np.eye(3) + sum(m @ m.T for m in m_i))
+    # se of a sample covariance of Gaussian data, (S_ii S_jj + S_ij^2) / n, inflated by at
+    # most 2 mu + 1 for the mu-dependence
+    d = np.diag(s)
+    se_cov = np.sqrt((np.outer(d, d) + s**2) * (2 * mu + 1) / res.shape[0])
+    assert np.all(np.abs(np.cov(res.T) - s) <= 4 * se_cov)
+    alarms = NPThreshold(s, alpha).run(res).alarm[0].astype(float)
+    dev = alarms - alarms.mean()
+    gam = [np.mean(dev[k:] * dev[: dev.size - k]) for k in range(mu + 1)]
+    se = np.sqrt((gam[0] + 2 * sum(gam[1:])) / alarms.size)
+    assert abs(alarms.mean() - alpha) <= 4 * se

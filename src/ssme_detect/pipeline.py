@@ -1,0 +1,145 @@
+r"""The SSME pipeline between its stages: the linked model, and engine runs to residuals.
+
+:func:`default_linked_model` returns the linked model of the default identification
+(from the on-disk cache, or identified and cached on first use, about 30 s).
+:func:`engine_residuals` turns engine runs into the paper's residuals, driven by the
+valve *commands* (a stuck valve is the difference between what the command should
+produce and what the engine does) and scheduled on the requested power and mixture
+ratio of the run's profile:
+
+.. math::
+    \delta y_1(n) = y(n) - C x_f(n) \quad (11), \qquad
+    \delta y_2(n) = y(n) - C_m x_m(n) \quad (12).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .data import Run, RunBatch
+from .engine.plant import PAPER_OUTPUTS
+from .engine.profiles import CommandHistory, RequestProfile
+from .engine.simulate import ProfileLike, resolve_profile
+from .errors import ConfigError, DataError, describe
+from .ident.linked import LinkedModel
+from .identification import INPUTS, IdentificationSettings
+from .residuals import StateSpaceModel, StateVariableFilter
+
+__all__ = ["EngineResiduals", "default_linked_model", "engine_residuals", "schedule_of"]
+
+
+def default_linked_model(
+    settings: IdentificationSettings | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> LinkedModel:
+    """The linked model for ``settings`` (the defaults if None): cached, or identified.
+
+    The cache entry is the one ``ssme-detect identify`` writes (keyed by the settings
+    and the package version); a missing or unreadable entry is rebuilt.
+    """
+    from .cache import cache_dir, cache_key
+    from .engine import EngineModel
+    from .identification import identify_ssme
+
+    settings = settings if settings is not None else IdentificationSettings()
+    path = cache_dir() / (cache_key("linked", settings.to_dict()) + ".json")
+    if path.exists():
+        try:
+            return LinkedModel.load(path)
+        except (DataError, OSError, ValueError):
+            pass  # stale or damaged: identify again
+    res = identify_ssme(settings, EngineModel(), progress=progress)
+    with contextlib.suppress(OSError):  # the cache is a convenience
+        res.linked.save(path)
+    return res.linked
+
+
+def schedule_of(profile: RequestProfile | CommandHistory, t_s: np.ndarray) -> np.ndarray:
+    """Schedule ``(n_samples, 2)``: requested power [% RPL] and MR at times ``t_s``."""
+    if isinstance(profile, CommandHistory):
+        raise ConfigError(
+            "a command-history replay has no requested power and MR; pass the "
+            "RequestProfile that produced it as profile"
+        )
+    power, mr = profile.at(np.asarray(t_s, dtype=np.float64))
+    return np.stack([power, mr], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class EngineResiduals:
+    """Residuals of engine runs, time-first ``(n_runs, n_samples, 4)``.
+
+    Channels are :data:`~ssme_detect.engine.plant.PAPER_OUTPUTS` (Pc, MR, HPFTP and
+    HPOTP speeds), in their units.
+    """
+
+    t_s: np.ndarray
+    dy1: np.ndarray
+    dy2: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    r: np.ndarray
+    outputs: tuple[str, ...] = PAPER_OUTPUTS
+
+    def channel(self, name: str) -> int:
+        """Index of output ``name``."""
+        if name not in self.outputs:
+            raise ConfigError(f"name must be one of {list(self.outputs)}; got {name!r}")
+        return self.outputs.index(name)
+
+
+def engine_residuals(
+    runs: Run | RunBatch | Sequence[Run],
+    linked: LinkedModel,
+    profile: ProfileLike | None = None,
+) -> EngineResiduals:
+    """Residuals (11) and (12) of the linked model on measured engine runs.
+
+    Parameters
+    ----------
+    runs
+        One run or a batch on the same time grid (the measured outputs, with sensor
+        noise if the runs have it, and the valve commands).
+    linked
+        The linked model (:func:`default_linked_model`).
+    profile
+        The requested-power profile the runs flew; by default the one named in the
+        first run's metadata (``paper``, ``flight``; ``steady`` needs a profile object).
+    """
+    if isinstance(runs, Run):
+        batch = RunBatch.from_runs([runs])
+    elif isinstance(runs, RunBatch):
+        batch = runs
+    else:
+        try:
+            batch = RunBatch.from_runs(list(runs))
+        except (TypeError, AttributeError):
+            raise DataError(
+                f"runs must be a Run, a RunBatch or a list of runs; got {describe(runs)}"
+            ) from None
+    if not isinstance(linked, LinkedModel):
+        raise ConfigError(f"linked must be a LinkedModel; got {describe(linked)}")
+    first = batch[0]
+    if profile is None:
+        name = first.meta.get("profile")
+        if name not in ("paper", "flight"):
+            raise ConfigError(
+                f"profile is needed: the runs' metadata names profile {name!r}, which "
+                "cannot be rebuilt from its name (pass the RequestProfile)"
+            )
+        profile = name
+    prof = resolve_profile(profile)
+    t = first.t_s
+    r1 = schedule_of(prof, t)
+    n_runs = len(batch)
+    r = np.broadcast_to(r1, (n_runs, *r1.shape)).copy()
+    u = batch.select(list(INPUTS))
+    y = batch.select(list(PAPER_OUTPUTS))
+    dy1 = StateVariableFilter(linked).run(u, y, r).residual
+    dy2 = StateSpaceModel(linked).run(u, y, r).residual
+    return EngineResiduals(t, dy1, dy2, u, y, r)
