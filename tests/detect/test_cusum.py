@@ -144,3 +144,19 @@ def test_bad_input() -> None:
         CUSUM(GaussianShift.scalar(1.0), -1.0)
     with pytest.raises(DataError, match="residuals must have shape"):
         CUSUM(GaussianShift.scalar(1.0), 1.0).run(np.zeros((2, 10, 3)))
+
+
+def test_brook_evans_markov_chain_matches_the_integral_equation() -> None:
+    # the Markov chain of Brook & Evans (1972) converges as N^-2 to the integral
+    # equation's solution; with a Richardson step at N = 200 the two agree to 1e-5
+    # (reference: ARL0 930.9 and delay 10.38 for k = 0.5, h = 5)
+    from ssme_detect.detect.arl import brook_evans_arl, cusum_arl
+
+    for mean in (-0.5, 0.0, 0.5, 1.5):
+        exact = cusum_arl(5.0, mean, 1.0)
+        assert abs(brook_evans_arl(5.0, mean, 1.0) / exact - 1.0) < 1e-5
+    plain = brook_evans_arl(5.0, -0.5, 1.0, richardson=False)
+    assert 1e-5 < abs(plain / cusum_arl(5.0, -0.5, 1.0) - 1.0) < 1e-3
+    assert abs(brook_evans_arl(5.0, -0.5, 1.0) - 930.9) < 0.05
+    h = threshold_for_arl0(930.9, 1.0, method="brook-evans")
+    assert abs(h - 5.0) < 1e-3

@@ -8,11 +8,23 @@ solves the Fredholm equation (Page 1954; Crowder 1987)
     L(z) = 1 + L(0)\,\Phi\!\left(\frac{-z-\mu}{\sigma}\right)
            + \int_0^h L(y)\,\frac{1}{\sigma}\varphi\!\left(\frac{y-z-\mu}{\sigma}\right)dy ,
 
-solved here by Nyström's method with Gauss-Legendre nodes (the Markov-chain method of
-Brook & Evans in its accurate, quadrature form). For the log-likelihood-ratio CUSUM of a
-Gaussian shift of :math:`b` standard deviations the increments are
-:math:`X \sim N(\mp b^2/2, b^2)` without / with the fault; the classic tabular CUSUM
-with reference :math:`k = 0.5` and :math:`h = 5` (in standard deviations) is the case
+solved here by Nyström's method with Gauss-Legendre nodes (:func:`cusum_arl`, the
+Markov-chain method of Brook & Evans in its accurate, quadrature form). The Markov chain
+itself (Brook & Evans 1972) is :func:`brook_evans_arl`: :math:`[0, h)` is cut into
+:math:`N` cells of width :math:`w = h/(N - 1/2)` whose centres :math:`c_i = i\,w` are the
+states (state 0 holds the reset at zero), with transition probabilities
+
+.. math::
+    P_{i0} = \Phi\!\left(\frac{w/2 - c_i - \mu}{\sigma}\right),\qquad
+    P_{ij} = \Phi\!\left(\frac{c_j + w/2 - c_i - \mu}{\sigma}\right)
+           - \Phi\!\left(\frac{c_j - w/2 - c_i - \mu}{\sigma}\right),
+
+and the vector of run lengths :math:`L = (I - P)^{-1}\mathbf 1`; its error falls as
+:math:`N^{-2}`, so a Richardson step on :math:`N` and :math:`2N` removes the leading term.
+
+For the log-likelihood-ratio CUSUM of a Gaussian shift of :math:`b` standard deviations
+the increments are :math:`X \sim N(\mp b^2/2, b^2)` without / with the fault; the classic
+tabular CUSUM with reference :math:`k = 0.5` and :math:`h = 5` (in standard deviations) is the case
 :math:`b = 1`: ARL0 930.9, zero-state delay 10.38.
 
 Siegmund's approximation (Basseville & Nikiforov 1993, sec. 5.2) with
@@ -33,7 +45,7 @@ from scipy.stats import norm
 from .._validate import check_positive
 from ..errors import ConfigError
 
-__all__ = ["cusum_arl", "llr_cusum_arl", "siegmund_arl", "threshold_for_arl0"]
+__all__ = ["brook_evans_arl", "cusum_arl", "llr_cusum_arl", "siegmund_arl", "threshold_for_arl0"]
 
 
 def cusum_arl(h: float, mean: float, sd: float, *, start: float = 0.0, nodes: int = 96) -> float:
@@ -57,6 +69,30 @@ def cusum_arl(h: float, mean: float, sd: float, *, start: float = 0.0, nodes: in
         raise ConfigError(f"start must be in [0, h={h:g}); got {start!r}")
     k = norm.pdf((y - start - mean) / sd) / sd * w
     return float(1.0 + sol[0] * norm.cdf((-start - mean) / sd) + k @ sol[1:])
+
+
+def brook_evans_arl(
+    h: float, mean: float, sd: float, *, states: int = 200, richardson: bool = True
+) -> float:
+    """Zero-state average run length by the Brook-Evans Markov chain (module notes)."""
+    check_positive("h", h)
+    check_positive("sd", sd)
+    if not isinstance(states, int) or states < 2:
+        raise ConfigError(f"states must be an integer >= 2; got {states!r}")
+
+    def chain(n: int) -> float:
+        w = h / (n - 0.5)
+        c = np.arange(n) * w
+        upper = norm.cdf((c[None, :] + 0.5 * w - c[:, None] - mean) / sd)
+        lower = norm.cdf((c[None, :] - 0.5 * w - c[:, None] - mean) / sd)
+        p = upper - lower
+        p[:, 0] = upper[:, 0]  # everything below w/2 resets to the zero state
+        return float(np.linalg.solve(np.eye(n) - p, np.ones(n))[0])
+
+    coarse = chain(states)
+    if not richardson:
+        return coarse
+    return (4.0 * chain(2 * states) - coarse) / 3.0
 
 
 def llr_cusum_arl(h: float, b: float, *, fault: bool, nodes: int = 96) -> float:
@@ -94,11 +130,16 @@ def threshold_for_arl0(
 
         def f(h: float) -> float:
             return math.log(llr_cusum_arl(h, b, fault=False)) - math.log(target)
+    elif method == "brook-evans":
+        bb = abs(b)
+
+        def f(h: float) -> float:
+            return math.log(brook_evans_arl(h, -0.5 * bb * bb, bb)) - math.log(target)
     elif method == "siegmund":
 
         def f(h: float) -> float:
             return math.log(siegmund_arl(h, b, fault=False)) - math.log(target)
     else:
-        raise ConfigError(f"method must be 'markov' or 'siegmund'; got {method!r}")
+        raise ConfigError(f"method must be 'markov', 'brook-evans' or 'siegmund'; got {method!r}")
     hi = max(2.0 * math.log(target) + 5.0, 5.0)
     return float(brentq(f, 1e-6, hi, xtol=1e-10))
