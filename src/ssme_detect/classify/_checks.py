@@ -1,0 +1,134 @@
+"""Argument checks of the classify package.
+
+Each check raises :class:`~ssme_detect.errors.ConfigError` (a setting) or
+:class:`~ssme_detect.errors.DataError` (an array) whose message names the argument,
+says what was expected and shows what was received.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from ..errors import ConfigError, DataError, describe
+
+__all__ = [
+    "check_count",
+    "check_device",
+    "check_labels",
+    "check_matrix",
+    "check_severities",
+    "check_window",
+]
+
+
+def check_count(name: str, value: Any, *, minimum: int = 1) -> int:
+    """Return ``value`` as an int, or raise unless it is an integer ``>= minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ConfigError(f"{name} must be an integer >= {minimum}; got {describe(value)}")
+    if value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}; got {int(value)}")
+    return int(value)
+
+
+def check_device(device: Any) -> torch.device:
+    """The torch device for ``device`` ("cpu", "cuda" or "cuda:N").
+
+    Raises
+    ------
+    ConfigError
+        For any other value, and for CUDA when ``torch.cuda.is_available()`` is False:
+        the package never falls back to the CPU silently.
+    """
+    if not isinstance(device, str):
+        raise ConfigError(f"device must be 'cpu' or 'cuda'; got {describe(device)}")
+    kind, _, index = device.partition(":")
+    if kind not in ("cpu", "cuda") or (index and (kind == "cpu" or not index.isdigit())):
+        raise ConfigError(f"device must be 'cpu', 'cuda' or 'cuda:N'; got {device!r}")
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(
+            f"device={device!r} was requested but torch.cuda.is_available() is False "
+            f"(torch {torch.__version__}); use device='cpu'"
+        )
+    return torch.device(device)
+
+
+def check_matrix(name: str, value: Any, *, n_rows: int | None = None) -> np.ndarray:
+    """``value`` as a finite float64 array of shape ``(n, m)`` with ``n, m >= 1``."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise DataError(
+            f"{name} must be a real array of shape (n, m); got {describe(value)}"
+        ) from None
+    if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise DataError(f"{name} must be a real array of shape (n, m); got {describe(arr)}")
+    if n_rows is not None and arr.shape[0] != n_rows:
+        raise DataError(f"{name} must have {n_rows} rows (one per window); got {arr.shape[0]}")
+    if not np.isfinite(arr).all():
+        row, col = np.argwhere(~np.isfinite(arr))[0]
+        raise DataError(
+            f"{name} must be finite; got {float(arr[row, col])!r} at row {row}, column {col}"
+        )
+    return arr
+
+
+def check_window(name: str, value: Any, n_inputs: int, *, single: bool = False) -> np.ndarray:
+    """Residual windows ``(n, n_inputs)``; with ``single``, one window ``(n_inputs,)``.
+
+    Returns a float64 array of shape ``(n, n_inputs)`` (``n = 1`` with ``single``).
+    """
+    if single:
+        try:
+            one = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            one = None
+        if one is None or one.ndim != 1:
+            raise DataError(
+                f"{name} must be one residual window of shape ({n_inputs},); got {describe(value)}"
+            )
+        value = one[None, :]
+    arr = check_matrix(name, value)
+    if arr.shape[1] != n_inputs:
+        raise DataError(
+            f"{name} has {arr.shape[1]} samples per window, but the classifier was fitted "
+            f"with {n_inputs}"
+        )
+    return arr
+
+
+def check_labels(name: str, value: Any, allowed: Sequence[str], *, n: int) -> np.ndarray:
+    """``value`` as an array of ``n`` strings, each one of ``allowed``."""
+    if isinstance(value, str):
+        raise ConfigError(f"{name} must be a sequence of {n} labels; got the string {value!r}")
+    labels = np.asarray(value, dtype=object)
+    if labels.ndim != 1 or labels.shape[0] != n:
+        raise DataError(f"{name} must hold {n} labels (one per window); got {describe(value)}")
+    for i, lab in enumerate(labels):
+        if not isinstance(lab, str) or lab not in allowed:
+            raise ConfigError(
+                f"{name}[{i}] must be one of {', '.join(map(repr, allowed))}; got {describe(lab)}"
+            )
+    return labels.astype(str)
+
+
+def check_severities(name: str, value: Any) -> tuple[float, ...]:
+    """Training severities in degrees: at least two, finite and strictly increasing."""
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"{name} must be a sequence of at least two angles in degrees; got {describe(value)}"
+        ) from None
+    if len(out) < 2 or not all(math.isfinite(v) for v in out):
+        raise ConfigError(
+            f"{name} must hold at least two finite angles in degrees; got {describe(value)}"
+        )
+    if any(b <= a for a, b in itertools.pairwise(out)):
+        raise ConfigError(f"{name} must be strictly increasing; got {describe(value)}")
+    return out

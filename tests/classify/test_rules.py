@@ -1,0 +1,71 @@
+"""Decision, probability and severity rules on hand-made activations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ssme_detect.classify import (
+    FAULT_CLASSES,
+    combine,
+    decide,
+    extrapolation,
+    fault_probabilities,
+    weighted_severity,
+)
+from ssme_detect.errors import ConfigError
+
+FPOV = (53.0, 57.0, 59.5)
+
+
+@pytest.mark.parametrize(
+    ("a", "expected"),
+    [
+        ([0.9, 0.1], "opov"),
+        ([0.1, 0.9], "fpov"),
+        ([0.7, 0.55], "opov"),  # both reach 0.5: the larger wins
+        ([0.5, 0.2], "opov"),  # 0.5 itself is enough
+        ([0.45, 0.3], "none"),  # nothing reaches 0.5
+        ([0.6, 0.6], "none"),  # a tie is no decision
+    ],
+)
+def test_decision_rule(a: list[float], expected: str) -> None:
+    assert decide(np.array([a]))[0] == expected
+
+
+def test_combined_evidence_is_the_mean_of_the_two_networks() -> None:
+    pc, mr = np.array([[0.9, 0.2]]), np.array([[0.3, 0.1]])
+    np.testing.assert_allclose(combine(pc, mr), [[0.6, 0.15]])
+    assert decide(combine(pc, mr))[0] == "opov"  # one confident network outvotes the other
+
+
+def test_probabilities_sum_to_one_and_their_argmax_is_the_decision() -> None:
+    a = np.random.default_rng(5).uniform(size=(2000, 2))
+    p = fault_probabilities(a)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-12)
+    assert np.array_equal(np.asarray(FAULT_CLASSES)[p.argmax(axis=1)], decide(a))
+    saturated = fault_probabilities(np.array([[1.0, 1.0], [0.0, 0.0]]))
+    assert np.isfinite(saturated).all()
+    np.testing.assert_allclose(saturated[1], [0.0, 0.0, 1.0], atol=1e-11)
+
+
+def test_weighted_severity_is_the_activation_weighted_mean() -> None:
+    a = np.array([[1.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.0, 0.2, 0.2], [0.1, 0.6, 0.3]])
+    expected = [53.0, 55.0, 58.25, (5.3 + 34.2 + 17.85) / 1.0]
+    np.testing.assert_allclose(weighted_severity(a, FPOV), expected, rtol=1e-12)
+
+
+def test_extrapolation_flags_weight_piled_on_an_edge_severity() -> None:
+    a = np.array(
+        [
+            [0.95, 0.05, 0.0],  # all on 53 deg: the true severity may be below it
+            [0.0, 0.04, 0.96],  # all on 59.5 deg
+            [0.5, 0.5, 0.0],  # between 53 and 57: interpolation
+            [0.05, 0.9, 0.05],  # on the middle severity
+            [0.85, 0.15, 0.0],  # near the edge but not only there
+        ]
+    )
+    np.testing.assert_array_equal(extrapolation(a), [True, True, False, False, False])
+    np.testing.assert_array_equal(extrapolation(a, 0.8)[4], True)
+    with pytest.raises(ConfigError, match=r"edge_weight must be in \[0.5, 1\]"):
+        extrapolation(a, 0.3)
