@@ -291,6 +291,56 @@ def demo(
     con = _console()
     con.print(table)
     con.print(f"figure: {fig}")
+    _reproduce_table(_run_reproduce(out / "reproduce", 0, None, con), con)
+
+
+def _run_reproduce(out: Path, seed: int, json_path: Path | None, con: Any) -> dict[str, Any]:
+    from .reproduce import PaperSettings, reproduce
+
+    settings = PaperSettings(seed=seed)
+    result = reproduce(out, settings, progress=lambda m: con.print(f"[dim]{m}[/dim]"))
+    _emit(json_path, result, {"command": "reproduce", "out": str(out), "seed": seed}, seed)
+    return result
+
+
+def _reproduce_table(result: dict[str, Any], con: Any) -> None:
+    from rich.table import Table
+
+    table = Table(title="the paper's two tests (Figs. 6-7): classifier, then severity")
+    for col in (
+        "fault",
+        "predicted",
+        "Pc net [OPOV, FPOV]",
+        "MR net [OPOV, FPOV]",
+        "severity Pc / MR [deg]",
+        "paper training Pc / MR [deg]",
+    ):
+        table.add_column(col)
+    for t in result["tests"]:
+        sev, sev_p = t["severity_deg"], t["severity_deg_paper_training"]
+        table.add_row(
+            t["fault"],
+            t["predicted"],
+            ", ".join(f"{a:.3f}" for a in t["classifier"]["pc"]),
+            ", ".join(f"{a:.3f}" for a in t["classifier"]["mr"]),
+            f"{sev['pc']:.2f} / {sev['mr']:.2f}",
+            f"{sev_p['pc']:.2f} / {sev_p['mr']:.2f}",
+        )
+    con.print(table)
+    con.print("figures: " + ", ".join(result["figures"]))
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option(help="Folder for the Figs. 4, 6 and 7 PNGs.")] = Path(
+        "reproduce-output"
+    ),
+    seed: Annotated[int, typer.Option(help="Seed of the networks and the sensor noise.")] = 0,
+    json_path: JsonOpt = None,
+) -> None:
+    """The paper's whole pipeline: engine, linked model, residuals, training, two tests."""
+    con = _console()
+    _reproduce_table(_run_reproduce(out, seed, json_path, con), con)
 
 
 def _parse_indices(text: str) -> tuple[int, ...] | None:

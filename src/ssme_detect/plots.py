@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from .data import Run
@@ -91,6 +91,78 @@ def plot_model_comparison(
     axes[-1].set_xlabel("t [s]")
     if title:
         fig.suptitle(title)
+    out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
+    plt.close(fig)
+    return out
+
+
+def plot_paper_residuals(
+    t_s: object,
+    pc: object,
+    mr: object,
+    faults: Sequence[tuple[str, float]],
+    path: str | Path,
+) -> Path:
+    """Fig. 4 of the paper: (a) Pc residuals of the OPOV faults, (b) MR residuals of the
+    FPOV faults, eq. (12), one curve per stuck angle."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    t = np.asarray(t_s)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.6), sharex=True, constrained_layout=True)
+    for ax, valve, arr, label in (
+        (axes[0], "opov", np.asarray(pc), "a) Pc residual [psia], OPOV stuck"),
+        (axes[1], "fpov", np.asarray(mr), "b) MR residual, FPOV stuck"),
+    ):
+        for i, (v, sev) in enumerate(faults):
+            if v == valve:
+                ax.plot(t, arr[i], lw=1.3, label=f"{sev:g} deg")
+        ax.set_title(label, fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("output residuals for stuck valve failures (eq. 12, paper profile)")
+    out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
+    plt.close(fig)
+    return out
+
+
+def plot_network_responses(
+    fault: str,
+    classifier: Mapping[str, Sequence[float]],
+    severity_activations: Mapping[str, Sequence[float]],
+    severity_deg: Mapping[str, float],
+    severities: Sequence[float],
+    path: str | Path,
+) -> Path:
+    """Figs. 6-7 of the paper: the classifier-level activations [OPOV, FPOV] of the Pc and
+    MR networks, and the severity-level activations of the predicted valve's networks,
+    with the activation-weighted severity."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cls, sev_act, sev_deg = classifier, severity_activations, severity_deg
+    fig, axes = plt.subplots(2, 2, figsize=(8, 5.4), constrained_layout=True)
+    for j, ch in enumerate(("pc", "mr")):
+        ax = axes[0, j]
+        ax.bar(["OPOV stuck", "FPOV stuck"], cls[ch], color=["C0", "C1"])
+        ax.set_ylim(0, 1.05)
+        ax.set_title(f"classifier level, {ch.upper()} network", fontsize=9)
+        ax = axes[1, j]
+        ax.bar([f"{s:g}" for s in severities], sev_act[ch], color="C2")
+        ax.set_ylim(0, 1.05)
+        ax.set_xlabel("training severity [deg]")
+        ax.set_title(
+            f"severity level, {ch.upper()} network: {float(sev_deg[ch]):.2f} deg", fontsize=9
+        )
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3, axis="y")
+    fig.suptitle(f"responses of the neural networks to {fault}")
     out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
     plt.close(fig)
     return out

@@ -1,0 +1,189 @@
+r"""The paper's whole pipeline: engine, linked model, residuals, training and the two tests.
+
+Duyar & Merrill's "Fault Detection and Diagnosis" section, end to end:
+
+1. the six training faults (OPOV stuck at 45, 47, 50 deg; FPOV stuck at 53, 57, 59.5 deg)
+   are simulated on the ``paper`` profile (open-loop replay, noise-free, 8 s at 0.04 s);
+2. their residuals of eq. (12), :math:`\delta y_2 = y - C_m x_m` (nonlinear simulation
+   minus linked model, driven by the valve commands), in Pc and MR are the 200-sample
+   inputs of the networks;
+3. the two-level classifier (Fig. 5) is trained on them as in the paper: one-hot targets,
+   the classifier level on all six windows, each severity network on the three of its
+   valve (``"paper"``);
+4. the two test faults, OPOV stuck at 47.5 deg and FPOV stuck at 55 deg, are simulated
+   with the default sensor noise and classified (Figs. 6 and 7).
+
+Trained on its three severities alone, a severity network reads an intermediate
+severity through whatever the residual does between them, which is not linear in the
+angle (the bind time and the plateau of the residual move unevenly). Beside the paper's
+networks the pipeline therefore trains an ``"interpolated"`` severity level (beyond the
+paper): the same anchors, plus intermediate severities drawn at random in the training
+range, with barycentric targets (:mod:`~ssme_detect.classify.levels`), and noisy
+windows. Both readings are reported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .classify import TwoLevelClassifier
+from .engine import parse_faults
+from .engine.simulate import Scenario, simulate_batch
+from .ident.linked import LinkedModel
+from .pipeline import default_linked_model, engine_residuals
+
+__all__ = ["PaperSettings", "fault_windows", "reproduce"]
+
+TRAINING = (
+    ("opov", 45.0),
+    ("opov", 47.0),
+    ("opov", 50.0),
+    ("fpov", 53.0),
+    ("fpov", 57.0),
+    ("fpov", 59.5),
+)
+TESTS = (("opov", 47.5), ("fpov", 55.0))
+
+
+@dataclass(frozen=True)
+class PaperSettings:
+    """Settings of :func:`reproduce` (the defaults are the paper's).
+
+    Attributes
+    ----------
+    seed
+        Seed of the networks and of the sensor noise.
+    test_noise
+        Sensor noise of the test runs: "default" or "none".
+    n_interpolated
+        Intermediate training severities per valve of the interpolated severity level.
+    """
+
+    seed: int = 0
+    test_noise: str = "default"
+    n_interpolated: int = 12
+    training: tuple[tuple[str, float], ...] = TRAINING
+    tests: tuple[tuple[str, float], ...] = TESTS
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _spec(valve: str, severity: float) -> str:
+    return f"{valve}-stuck:{severity:g}"
+
+
+def fault_windows(
+    linked: LinkedModel,
+    faults: Sequence[tuple[str, float]],
+    *,
+    noise: str = "none",
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pc and MR residual windows ``(n, 200)`` of eq. (12) for stuck-valve faults.
+
+    Each fault ``(valve, severity)`` is simulated on the paper profile (run ``i`` with
+    sensor-noise seed ``seed + i``).
+    """
+    scen = [
+        Scenario("paper", faults=parse_faults(_spec(v, s)), seed=seed + i)
+        for i, (v, s) in enumerate(faults)
+    ]
+    res = engine_residuals(simulate_batch(scen, noise=noise), linked)
+    return res.dy2[:, :, res.channel("pc_psia")], res.dy2[:, :, res.channel("mr")]
+
+
+def _train_paper(
+    linked: LinkedModel, seed: int
+) -> tuple[TwoLevelClassifier, np.ndarray, np.ndarray]:
+    pc, mr = fault_windows(linked, TRAINING)
+    clf = TwoLevelClassifier(seed=seed).fit(
+        pc, mr, [v for v, _ in TRAINING], [s for _, s in TRAINING]
+    )
+    return clf, pc, mr
+
+
+def _train_interpolated(linked: LinkedModel, s: PaperSettings) -> TwoLevelClassifier:
+    rng = np.random.default_rng(s.seed)
+    faults = list(s.training)
+    for valve in ("opov", "fpov"):
+        anchors = [sev for v, sev in s.training if v == valve]
+        faults += [
+            (valve, float(x)) for x in rng.uniform(min(anchors), max(anchors), s.n_interpolated)
+        ]
+    pc, mr = fault_windows(linked, faults, noise="default", seed=10_000 + s.seed)
+    return TwoLevelClassifier(seed=s.seed, severity_targets="interpolated").fit(
+        pc, mr, [v for v, _ in faults], [sev for _, sev in faults]
+    )
+
+
+def reproduce(
+    out: str | Path,
+    settings: PaperSettings | None = None,
+    *,
+    linked: LinkedModel | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Run the paper's pipeline; write Figs. 4, 6, 7 into ``out``; return the results.
+
+    Returns
+    -------
+    dict
+        ``{"tests": [{"fault", "predicted", "classifier": {"pc": [a_opov, a_fpov], "mr":
+        [...]}, "severity_deg": {"pc", "mr"}, "severity_deg_paper_training": {"pc",
+        "mr"}, ...}], "figures": [...]}``; activations in the order [OPOV, FPOV].
+    """
+    from .plots import plot_network_responses, plot_paper_residuals
+
+    s = settings if settings is not None else PaperSettings()
+    say = progress or (lambda _m: None)
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if linked is None:
+        say("linked model (cached, or identified once: ~30 s)")
+        linked = default_linked_model(progress=say)
+    say("training the paper's six networks on the six scenarios")
+    paper, pc_train, mr_train = _train_paper(linked, s.seed)
+    say("training the interpolated severity level")
+    interp = _train_interpolated(linked, s)
+    say("the two tests")
+    pc_test, mr_test = fault_windows(linked, s.tests, noise=s.test_noise, seed=1000 + s.seed)
+    tests = []
+    for i, (valve, sev) in enumerate(s.tests):
+        c = paper.classify(pc_test[i], mr_test[i])
+        sp = paper.severity(pc_test[i], mr_test[i], valve)
+        si = interp.severity(pc_test[i], mr_test[i], valve)
+        tests.append(
+            {
+                "fault": _spec(valve, sev),
+                "predicted": c["predicted"],
+                "classifier": {k: [float(a) for a in c["activations"][k]] for k in ("pc", "mr")},
+                "severity_deg": {"pc": float(si["pc"]), "mr": float(si["mr"])},
+                "severity_deg_paper_training": {"pc": float(sp["pc"]), "mr": float(sp["mr"])},
+                "severity_activations_paper_training": {
+                    k: [float(a) for a in sp["activations"][k]] for k in ("pc", "mr")
+                },
+                "extrapolation": bool(si["extrapolation"]),
+            }
+        )
+    t = np.arange(pc_train.shape[1]) * 0.04
+    figs = [
+        str(plot_paper_residuals(t, pc_train, mr_train, TRAINING, out_dir / "fig4_residuals.png"))
+    ]
+    for i, (name, entry) in enumerate(zip(("fig6", "fig7"), tests, strict=True)):
+        figs.append(
+            str(
+                plot_network_responses(
+                    entry["fault"],
+                    entry["classifier"],
+                    entry["severity_activations_paper_training"],
+                    entry["severity_deg_paper_training"],
+                    paper.severities_[s.tests[i][0]],
+                    out_dir / f"{name}_{s.tests[i][0]}_{s.tests[i][1]:g}.png",
+                )
+            )
+        )
+    return {"tests": tests, "figures": figs}
