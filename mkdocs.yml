@@ -34,6 +34,7 @@ nav:
   - The engine model: engine.md
   - Identification and residuals: identification.md
   - Detectors: detection.md
+  - Classifier: classify.md
   - Command line: cli.md
   - Architecture: architecture.md
   - Theory:
@@ -42,4 +43,5 @@ nav:
       - Engine: api/engine.md
       - Identification and residuals: api/ident.md
       - Detectors: api/detect.md
+      - Classifier: api/classify.md
       - Data and files: api/data.md
