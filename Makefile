@@ -39,6 +39,7 @@ bench: $(FULL)
 	mkdir -p build/bench
 	$(BIN)/python benchmarks/engine_speed.py --json build/bench/engine_speed.json
 	$(BIN)/python benchmarks/detect_speed.py --json build/bench/detect_speed.json
+	$(BIN)/python benchmarks/classify_speed.py --json build/bench/classify_speed.json
 
 clean:
 	rm -rf $(VENV) build demo-output .pytest_cache .mypy_cache .ruff_cache

@@ -82,3 +82,16 @@ def test_deterministic_for_a_seed(result: tuple[dict[str, Any], Path], tmp_path:
     assert main(["reproduce", "--out", str(tmp_path), "--json", str(tmp_path / "o.json")]) == 0
     again = json.loads((tmp_path / "o.json").read_text())
     assert again["tests"] == doc["tests"]
+
+
+def test_bad_settings() -> None:
+    from ssme_detect.errors import ConfigError
+    from ssme_detect.reproduce import PaperSettings
+
+    with pytest.raises(ConfigError, match="test_noise must be"):
+        PaperSettings(test_noise="loud")
+    with pytest.raises(ConfigError, match=r"tests\[0\] must be a \(valve, severity_deg\)"):
+        PaperSettings(tests=(("mov", 40.0),))
+    with pytest.raises(ConfigError, match="seed must be"):
+        PaperSettings(seed=-1)
+    assert main(["reproduce", "--seed", "x"]) == 2  # typer names the option

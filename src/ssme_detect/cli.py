@@ -304,27 +304,26 @@ def _run_reproduce(out: Path, seed: int, json_path: Path | None, con: Any) -> di
 
 
 def _reproduce_table(result: dict[str, Any], con: Any) -> None:
+    from rich import box
     from rich.table import Table
 
-    table = Table(title="the paper's two tests (Figs. 6-7): classifier, then severity")
-    for col in (
-        "fault",
-        "predicted",
-        "Pc net [OPOV, FPOV]",
-        "MR net [OPOV, FPOV]",
-        "severity Pc / MR [deg]",
-        "paper training Pc / MR [deg]",
-    ):
-        table.add_column(col)
+    table = Table(
+        title="the paper's two tests: activations [OPOV FPOV], severity [deg]",
+        box=box.SIMPLE,
+        padding=(0, 1),
+        pad_edge=False,
+    )
+    for col in ("fault", "predicted", "Pc net", "MR net", "sev. Pc/MR", "paper-trained"):
+        table.add_column(col, overflow="fold", min_width=15 if col == "fault" else len(col))
     for t in result["tests"]:
         sev, sev_p = t["severity_deg"], t["severity_deg_paper_training"]
         table.add_row(
             t["fault"],
             t["predicted"],
-            ", ".join(f"{a:.3f}" for a in t["classifier"]["pc"]),
-            ", ".join(f"{a:.3f}" for a in t["classifier"]["mr"]),
-            f"{sev['pc']:.2f} / {sev['mr']:.2f}",
-            f"{sev_p['pc']:.2f} / {sev_p['mr']:.2f}",
+            " ".join(f"{a:.2f}" for a in t["classifier"]["pc"]),
+            " ".join(f"{a:.2f}" for a in t["classifier"]["mr"]),
+            f"{sev['pc']:.2f}/{sev['mr']:.2f}",
+            f"{sev_p['pc']:.2f}/{sev_p['mr']:.2f}",
         )
     con.print(table)
     con.print("figures: " + ", ".join(result["figures"]))

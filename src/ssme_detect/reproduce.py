@@ -25,7 +25,7 @@ windows. Both readings are reported.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ import numpy as np
 from .classify import TwoLevelClassifier
 from .engine import parse_faults
 from .engine.simulate import Scenario, simulate_batch
+from .errors import ConfigError, describe
 from .ident.linked import LinkedModel
 from .pipeline import default_linked_model, engine_residuals
 
@@ -62,14 +63,37 @@ class PaperSettings:
         Sensor noise of the test runs: "default" or "none".
     n_interpolated
         Intermediate training severities per valve of the interpolated severity level.
+    tests
+        The test faults ``(valve, stuck angle [deg])``; the paper's two by default. The
+        training faults are the paper's six (:data:`TRAINING`).
     """
 
     seed: int = 0
     test_noise: str = "default"
     n_interpolated: int = 12
-    training: tuple[tuple[str, float], ...] = TRAINING
     tests: tuple[tuple[str, float], ...] = TESTS
-    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ConfigError(f"seed must be an integer >= 0; got {describe(self.seed)}")
+        if self.test_noise not in ("default", "none"):
+            raise ConfigError(f"test_noise must be 'default' or 'none'; got {self.test_noise!r}")
+        if not isinstance(self.n_interpolated, int) or self.n_interpolated < 1:
+            raise ConfigError(
+                f"n_interpolated must be an integer >= 1; got {describe(self.n_interpolated)}"
+            )
+        for i, test in enumerate(self.tests):
+            ok = (
+                isinstance(test, tuple)
+                and len(test) == 2
+                and test[0] in ("opov", "fpov")
+                and isinstance(test[1], int | float)
+            )
+            if not ok:
+                raise ConfigError(
+                    f"tests[{i}] must be a (valve, severity_deg) pair with valve 'opov' or "
+                    f"'fpov'; got {describe(test)}"
+                )
 
 
 def _spec(valve: str, severity: float) -> str:
@@ -108,9 +132,9 @@ def _train_paper(
 
 def _train_interpolated(linked: LinkedModel, s: PaperSettings) -> TwoLevelClassifier:
     rng = np.random.default_rng(s.seed)
-    faults = list(s.training)
+    faults = list(TRAINING)
     for valve in ("opov", "fpov"):
-        anchors = [sev for v, sev in s.training if v == valve]
+        anchors = [sev for v, sev in TRAINING if v == valve]
         faults += [
             (valve, float(x)) for x in rng.uniform(min(anchors), max(anchors), s.n_interpolated)
         ]
