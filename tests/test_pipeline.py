@@ -19,6 +19,9 @@ def linked():  # type: ignore[no-untyped-def]
 
 
 def test_residuals_match_the_identification_scores(linked, model) -> None:  # type: ignore[no-untyped-def]
+    # a plumbing check: the inputs, outputs and schedule engine_residuals feeds the
+    # generators are the ones the identification scored (the generators themselves are
+    # tested in tests/test_residuals.py)
     from ssme_detect.engine import paper_profile
 
     run = simulate("paper", noise="none", model=model)

@@ -88,3 +88,19 @@ def test_bad_input(system) -> None:  # type: ignore[no-untyped-def]
         f.run(u, bad)
     with pytest.raises(ConfigError, match="scheduled matrices"):
         StateVariableFilter(object())  # type: ignore[arg-type]
+
+
+def test_reset_forgets_the_matrices_of_a_replaced_model() -> None:
+    from ssme_detect.ident.alpha import AlphaStructure, random_alpha_model
+    from ssme_detect.residuals import StateSpaceModel
+
+    m1 = random_alpha_model(AlphaStructure((1, 1), 1), 1, spectral_radius=0.5)
+    m2 = random_alpha_model(AlphaStructure((1, 1), 1), 2, spectral_radius=0.5)
+    gen = StateSpaceModel(m1)
+    u, y = np.ones(1), np.zeros(2)
+    gen.update(u, y)
+    gen.model = m2
+    gen.reset()
+    first = [gen.update(u, y)[0] for _ in range(3)]
+    fresh = StateSpaceModel(m2)
+    np.testing.assert_allclose(first, [fresh.update(u, y)[0] for _ in range(3)])

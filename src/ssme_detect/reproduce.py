@@ -197,7 +197,8 @@ def reproduce(
     figs = [
         str(plot_paper_residuals(t, pc_train, mr_train, TRAINING, out_dir / "fig4_residuals.png"))
     ]
-    for i, (name, entry) in enumerate(zip(("fig6", "fig7"), tests, strict=True)):
+    for i, entry in enumerate(tests):  # the paper's Figs. 6 and 7, then 8, 9, ...
+        valve, sev = s.tests[i]
         figs.append(
             str(
                 plot_network_responses(
@@ -205,8 +206,8 @@ def reproduce(
                     entry["classifier"],
                     entry["severity_activations_paper_training"],
                     entry["severity_deg_paper_training"],
-                    paper.severities_[s.tests[i][0]],
-                    out_dir / f"{name}_{s.tests[i][0]}_{s.tests[i][1]:g}.png",
+                    paper.severities_[valve],
+                    out_dir / f"fig{6 + i}_{valve}_{sev:g}.png",
                 )
             )
         )

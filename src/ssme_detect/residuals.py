@@ -213,18 +213,20 @@ class ResidualGenerator:
         """Forget the state: the next :meth:`update` starts a new record."""
         self._x = None
         self._y_hat = None
+        self._mats = None
+        self._mats_key = None
 
     def _matrices_at(self, r: np.ndarray | None) -> ScheduledMatrices:
         """Contiguous matrices at schedule ``r`` (one stream), reused while ``r`` holds."""
         if not self.model.needs_schedule:
-            key = b""
+            key = id(self.model).to_bytes(8, "little")
         else:
             if r is None:
                 raise DataError(
                     "r (the schedule, e.g. requested power and MR) is required for a linked "
                     "model; got None"
                 )
-            key = r.tobytes()
+            key = id(self.model).to_bytes(8, "little") + r.tobytes()
         if self._mats_key != key or self._mats is None:
             m = self.model.scheduled(r if self.model.needs_schedule else None)
             self._mats = ScheduledMatrices(
@@ -244,8 +246,17 @@ class ResidualGenerator:
         ``u`` ``(m,)``, ``y`` ``(p,)`` and the schedule ``r`` ``(n_schedule,)`` for one
         stream; with a leading run axis (``(R, m)`` and so on) for several streams at once.
         """
-        uu = np.asarray(u, dtype=np.float64)
-        yy = np.asarray(y, dtype=np.float64)
+        try:
+            uu = np.asarray(u, dtype=np.float64)
+            yy = np.asarray(y, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise DataError(
+                f"u and y must be numeric arrays; got u={describe(u)}, y={describe(y)}"
+            ) from None
+        if uu.ndim == 0:
+            raise DataError(
+                f"u must have shape ({self.model.n_inputs},) for one stream; got {describe(u)}"
+            )
         if uu.ndim != 1:
             return self._update_streams(uu, yy, r)
         m, p = self.model.n_inputs, self.model.n_outputs

@@ -160,3 +160,20 @@ def test_brook_evans_markov_chain_matches_the_integral_equation() -> None:
     assert abs(brook_evans_arl(5.0, -0.5, 1.0) - 930.9) < 0.05
     h = threshold_for_arl0(930.9, 1.0, method="brook-evans")
     assert abs(h - 5.0) < 1e-3
+
+
+def test_a_dropout_right_after_an_alarm_holds_the_restarted_statistic() -> None:
+    # restart policy (detect/base.py): after an alarm the state is fresh, so a skipped
+    # sample that follows shows the fresh statistic 0, in run and in update alike
+    det = CUSUM(GaussianShift.scalar(1.0), 3.0)
+    r = np.array([5.0, np.nan, 0.2])[:, None]
+    res = det.run(r)
+    assert res.alarm[0].tolist() == [True, False, False]
+    assert res.statistic[0, 1] == 0.0
+    assert res.skipped[0, 1]
+    alarms = [det.update(x) for x in r]
+    assert alarms[0] is not None
+    assert alarms[0].statistic == pytest.approx(4.5)
+    assert alarms[1] is None
+    assert det._state is not None
+    assert det._state["stat"][0] == 0.0

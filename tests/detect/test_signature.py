@@ -77,10 +77,12 @@ def test_glr_with_a_propagated_signature_estimates_the_actuator_fault(model) -> 
     se = np.sqrt(0.95 * 0.05 / m)  # binomial se of a coverage near 95%
     assert abs(np.mean(hits) - 0.95) <= 3 * se
     err = np.abs(np.asarray(onset_err))
-    # the onset is centred on the truth; its spread is wide because, past its first
-    # few samples, the signature is nearly a step (reported, not asserted)
-    assert np.median(err) <= 2
-    print(f"onset |error|: median {np.median(err):.0f}, 90th pct {np.percentile(err, 90):.0f}")
+    # the onset is found within the first mu + 1 = 3 samples, where the signature still
+    # rises (the median |error| is 2 on seeds 5-8, the estimates skewed late); past them
+    # the signature is nearly a step, so the spread is wide (reported, not asserted)
+    assert np.median(err) <= model.structure.mu + 1
+    signed = np.asarray(onset_err)
+    print(f"onset error: median {np.median(signed):+.0f}, |90th pct| {np.percentile(err, 90):.0f}")
 
 
 def test_bad_input(model) -> None:  # type: ignore[no-untyped-def]

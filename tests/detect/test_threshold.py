@@ -107,10 +107,11 @@ def test_on_deadbeat_filter_residuals(alpha: float) -> None:
     res = StateVariableFilter(model).run(u, y).residual[mu:]
     m_i = [model.c @ np.linalg.matrix_power(model.a0, i - 1) @ model.l for i in range(1, mu + 1)]
     s = sigma**2 * (np.eye(3) + sum(m @ m.T for m in m_i))
-    # se of a sample covariance of Gaussian data, (S_ii S_jj + S_ij^2) / n, inflated by at
-    # most 2 mu + 1 for the mu-dependence
+    # variance of a sample covariance of a mu-dependent Gaussian series:
+    # sum_{|k|<=mu} (g_ii(k) g_jj(k) + g_ij(k) g_ji(k)) / n <= (2 mu + 1) 2 S_ii S_jj / n
+    # (Cauchy-Schwarz on each lag)
     d = np.diag(s)
-    se_cov = np.sqrt((np.outer(d, d) + s**2) * (2 * mu + 1) / res.shape[0])
+    se_cov = np.sqrt(2 * np.outer(d, d) * (2 * mu + 1) / res.shape[0])
     assert np.all(np.abs(np.cov(res.T) - s) <= 4 * se_cov)
     alarms = NPThreshold(s, alpha).run(res).alarm[0].astype(float)
     dev = alarms - alarms.mean()

@@ -91,7 +91,14 @@ class GLR(SequentialDetector):
         if not isinstance(window, int) or window < 1:
             raise ConfigError(f"window must be an integer >= 1; got {window!r}")
         self.window = window
-        g = np.eye(p) if signature is None else np.asarray(signature, dtype=np.float64)
+        try:
+            g = np.eye(p) if signature is None else np.asarray(signature, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"signature must be a numeric array; got {describe(signature)}"
+            ) from None
+        if not np.all(np.isfinite(g)):
+            raise ConfigError("signature must be finite (no NaN or inf)")
         if g.ndim == 2:
             g = np.broadcast_to(g, (window, *g.shape)).copy()
         if g.ndim != 3 or g.shape[0] != window or g.shape[1] != p:

@@ -97,11 +97,12 @@ def llr_block(
                 skipped[i, k] = True
                 continue
             skipped[i, k] = False
-            a, b, cur, fired = llr_step(
+            a, b, now, fired = llr_step(
                 a, b, sp, s_neg[i, k], kind, two_sided, restart, upper, lower
             )
             alarm[i, k] = fired
-            stat[i, k] = cur
+            stat[i, k] = now
+            cur = 0.0 if fired and restart else now  # a restart holds the fresh statistic
         state[i, 0] = a
         state[i, 1] = b
         last[i] = cur
@@ -119,8 +120,10 @@ def llr_update(
     lower: float,
     state: np.ndarray,
     last: np.ndarray,
+    stat_out: np.ndarray,
 ) -> int:
-    """One sample ``r`` ``(p,)`` of one stream, in place on ``state`` ``(2,)``/``last`` ``(1,)``.
+    """One sample ``r`` ``(p,)`` of one stream, in place on ``state`` ``(2,)``/``last`` ``(1,)``;
+    ``stat_out`` ``(1,)`` receives the statistic of this sample.
 
     Returns 1 on an alarm, 0 without, 2 for a skipped (NaN) sample and -1 for an
     infinite one (nothing changes then).
@@ -133,12 +136,13 @@ def llr_update(
         proj += v * w[j]
     if math.isnan(proj):
         return 2
-    a, b, cur, fired = llr_step(
+    a, b, now, fired = llr_step(
         state[0], state[1], proj - kl, -proj - kl, kind, two_sided, restart, upper, lower
     )
     state[0] = a
     state[1] = b
-    last[0] = cur
+    last[0] = 0.0 if fired and restart else now  # a restart holds the fresh statistic
+    stat_out[0] = now
     return 1 if fired else 0
 
 
@@ -206,6 +210,7 @@ class LLRRecursion:
         if self._state is None:
             self._state = self._initial_state(1)
         sides, last = self._state["sides"], self._state["stat"]
+        now = np.empty(1)
         code = llr_update(
             arr.reshape(-1),
             self._w,
@@ -217,11 +222,12 @@ class LLRRecursion:
             self._lower,
             sides[0],
             last,
+            now,
         )
         if code < 0:
             raise DataError("residuals must not be infinite (NaN marks a missing sample)")
         k = self._k
         self._k += 1
         if code == 1:
-            return Alarm(k, float(last[0]), self.name, {})
+            return Alarm(k, float(now[0]), self.name, {})
         return None

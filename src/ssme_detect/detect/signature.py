@@ -71,7 +71,12 @@ def fault_signature(
         raise ConfigError(f"residual must be 'model' or 'filter'; got {residual!r}")
     m, p = model.n_inputs, model.n_outputs
     size = m if kind == "input" else p
-    d = np.eye(size) if directions is None else np.asarray(directions, dtype=np.float64)
+    try:
+        d = np.eye(size) if directions is None else np.asarray(directions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"directions must be a numeric matrix; got {describe(directions)}"
+        ) from None
     if d.ndim == 1:
         d = d[:, None]
     if d.ndim != 2 or d.shape[0] != size or not np.all(np.isfinite(d)):
