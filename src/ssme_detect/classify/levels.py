@@ -206,11 +206,8 @@ def fit_severity_level(
     return out
 
 
-def _interpolated_targets(
-    severity: Any, labels: np.ndarray, severities: Mapping[str, tuple[float, ...]]
-) -> dict[str, np.ndarray]:
-    """Barycentric targets of each valve's windows between its anchor severities."""
-    n = labels.shape[0]
+def _severity_array(severity: Any, n: int) -> np.ndarray:
+    """``severity`` as ``n`` floats (degrees, one per window), or a DataError saying why."""
     try:
         sev = np.asarray(severity, dtype=np.float64)
     except (TypeError, ValueError):
@@ -221,6 +218,15 @@ def _interpolated_targets(
         raise DataError(
             f"severity must hold {n} angles in degrees (one per window); got shape {sev.shape}"
         )
+    return sev
+
+
+def _interpolated_targets(
+    severity: Any, labels: np.ndarray, severities: Mapping[str, tuple[float, ...]]
+) -> dict[str, np.ndarray]:
+    """Barycentric targets of each valve's windows between its anchor severities."""
+    n = labels.shape[0]
+    sev = _severity_array(severity, n)
     out = {}
     for valve_name in VALVES:
         anchors = np.asarray(severities[valve_name], dtype=np.float64)
@@ -249,16 +255,7 @@ def _severity_index(
 ) -> np.ndarray:
     """Index of each fault window's severity in its valve's training severities (-1: none)."""
     n = labels.shape[0]
-    try:
-        sev = np.asarray(severity, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise DataError(
-            f"severity must hold {n} angles in degrees (one per window); got {describe(severity)}"
-        ) from None
-    if sev.shape != (n,):
-        raise DataError(
-            f"severity must hold {n} angles in degrees (one per window); got shape {sev.shape}"
-        )
+    sev = _severity_array(severity, n)
     index = np.full(n, -1, dtype=np.intp)
     for valve_name in VALVES:
         levels = np.asarray(severities[valve_name], dtype=np.float64)

@@ -119,6 +119,7 @@ def load_classifier(path: str | Path, *, device: str = "cpu") -> TwoLevelClassif
             f"{str(p)!r}: it was changed or belongs to another model"
         )
     try:
+        # safetensors' loader, not torch.load: raw arrays behind a JSON header, no pickle
         tensors = safetensors.torch.load(blob)
     except safetensors.SafetensorError as exc:
         raise DataError(f"tensors file {str(tensors_path)!r} is unreadable: {exc}") from None
