@@ -92,3 +92,44 @@ def test_bad_input() -> None:
     det = GLR(np.eye(1), 5.0, window=5)
     with pytest.raises(DataError, match="end must index"):
         det.estimate(np.zeros((10, 1)), 10)
+
+
+def test_estimate_without_dropouts_matches_the_masked_path() -> None:
+    # the compiled scan and the dropout-aware path are two implementations of one
+    # estimator: on a window without dropouts they must agree
+    rng = np.random.default_rng(7)
+    cov = np.array([[1.0, 0.3], [0.3, 2.0]])
+    r = rng.multivariate_normal([0, 0], cov, size=80)
+    r[50:] += [1.5, -1.0]
+    det = GLR(cov, 10.0, window=40)
+    fast = det.estimate(r, 75, guard=3)
+    seg = r[36:76]
+    slow = det._estimate_masked(seg, np.ones(40, dtype=bool), 75, 3)
+    assert fast.onset == slow.onset
+    np.testing.assert_allclose(fast.magnitude, slow.magnitude, rtol=1e-10)
+    np.testing.assert_allclose(fast.covariance, slow.covariance, rtol=1e-10)
+    assert fast.statistic == pytest.approx(slow.statistic, rel=1e-10)
+
+
+def test_estimate_leaves_dropouts_out_of_magnitude_and_covariance() -> None:
+    # a scalar step: the ML magnitude after a known onset is the mean of the samples
+    # present, with variance sigma^2 / n_present; zero-filled dropouts would bias the
+    # mean toward 0 and count in n
+    rng = np.random.default_rng(8)
+    sigma, nu, onset, end = 0.5, 3.0, 60, 99
+    r = rng.normal(0.0, sigma, size=(100, 1))
+    r[onset:] += nu
+    gone = np.arange(onset + 5, end, 4)
+    r[gone] = np.nan
+    est = GLR(np.eye(1) * sigma**2, 10.0, window=60).estimate(r, end)
+    assert est.onset == onset  # a 6-sigma step: the onset is found exactly
+    present = r[onset : end + 1, 0]
+    present = present[np.isfinite(present)]
+    assert est.magnitude[0] == pytest.approx(present.mean(), rel=1e-12)
+    assert est.covariance[0, 0] == pytest.approx(sigma**2 / present.size, rel=1e-12)
+
+
+def test_estimate_of_an_all_dropout_window_is_a_clear_error() -> None:
+    r = np.full((30, 1), np.nan)
+    with pytest.raises(DataError, match="no usable sample"):
+        GLR(np.eye(1), 10.0, window=20).estimate(r, 29)

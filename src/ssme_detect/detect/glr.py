@@ -188,24 +188,28 @@ class GLR(SequentialDetector):
         ``guard`` leaves out the first ``guard`` samples after the estimated onset (the
         signature still aligned to it), so that the magnitude rests on samples that
         follow the fault with high probability and its interval keeps its coverage.
+
+        Dropouts (NaN samples) in the window are left out of both the estimate and its
+        covariance: they carry no information, so the interval widens accordingly.
         """
         arr = np.asarray(r, dtype=np.float64)
         if arr.ndim != 2 or arr.shape[1] != self.dim:
             raise DataError(f"r must have shape (n_samples, {self.dim}); got {describe(r)}")
         if not 0 <= end < arr.shape[0]:
             raise DataError(f"end must index a sample of r (0..{arr.shape[0] - 1}); got {end}")
+        if guard < 0:
+            raise ConfigError(f"guard must be >= 0; got {guard}")
         start = max(0, end - self.window + 1)
         seg = arr[start : end + 1]
-        if not np.all(np.isfinite(seg)):
-            seg = np.where(np.isfinite(seg), seg, 0.0)  # dropouts contribute nothing
+        valid = np.isfinite(seg).all(axis=1)
+        if not valid.all():
+            return self._estimate_masked(seg, valid, end, guard)
         z = np.zeros((self.window, self.dim))
         z[self.window - seg.shape[0] :] = seg @ self._linv.T
         best, n_win = glr_scan(z, seg.shape[0], self._w, self._c_inv, self._proj, self._is_step)
         stat = float(best)
         d = np.einsum("ip,ipq->q", z[self.window - n_win :], self._w[:n_win])
         onset = end - n_win + 1
-        if guard < 0:
-            raise ConfigError(f"guard must be >= 0; got {guard}")
         if guard == 0:
             cov = self._c_inv[n_win - 1]
             return GLREstimate(onset, cov @ d, cov, stat)
@@ -220,3 +224,49 @@ class GLR(SequentialDetector):
         cc = np.einsum("ipq,ipr->qr", w, w)
         cov = np.linalg.inv(cc)
         return GLREstimate(onset, cov @ dd, cov, stat)
+
+    def _estimate_masked(
+        self, seg: np.ndarray, valid: np.ndarray, end: int, guard: int
+    ) -> GLREstimate:
+        r""":meth:`estimate` for a window holding dropouts (NaN samples).
+
+        A dropout carries no information: it leaves both sums out,
+        :math:`d_n = \sum_{t \text{ valid}} W_t^\top z_t` and
+        :math:`C_n = \sum_{t \text{ valid}} W_t^\top W_t` (``t`` counted from the
+        candidate onset), so the magnitude and its Cramér-Rao covariance rest on the
+        samples present. Candidate onsets whose :math:`C_n` is singular are skipped.
+        """
+        z = np.where(valid[:, None], seg, 0.0) @ self._linv.T
+        k = seg.shape[0]
+        best, best_n = -1.0, 0
+        for n in range(1, k + 1):
+            zz, ww, ok = z[k - n :], self._w[:n], valid[k - n :]
+            c = np.einsum("ipq,ipr->qr", ww[ok], ww[ok])
+            if not ok.any() or np.linalg.cond(c) > 1e12:
+                continue
+            d = np.einsum("ip,ipq->q", zz, ww)
+            stat = float(d @ np.linalg.solve(c, d))
+            if stat > best:
+                best, best_n = stat, n
+        if best_n == 0:
+            raise DataError(
+                f"the window ending at {end} holds no usable sample (all dropouts, or a "
+                "signature that sees none of them)"
+            )
+        onset = end - best_n + 1
+        if guard >= best_n:
+            raise DataError(
+                f"guard={guard} leaves no sample between the estimated onset ({onset}) and "
+                f"end ({end}); estimate later or use a smaller guard"
+            )
+        zz = z[k - best_n + guard :]
+        ww = self._w[guard:best_n]
+        ok = valid[k - best_n + guard :]
+        cc = np.einsum("ipq,ipr->qr", ww[ok], ww[ok])
+        if not ok.any() or np.linalg.cond(cc) > 1e12:
+            raise DataError(
+                f"the samples after guard={guard} past the estimated onset ({onset}) are all "
+                "dropouts: no magnitude can be estimated; estimate later"
+            )
+        cov = np.linalg.inv(cc)
+        return GLREstimate(onset, cov @ np.einsum("ip,ipq->q", zz, ww), cov, best)
