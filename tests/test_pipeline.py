@@ -87,3 +87,15 @@ def test_streaming_the_linked_model_equals_batch(linked, model) -> None:  # type
             [gen.update(res.u[0, k], res.y[0, k], res.r[0, k])[1] for k in range(res.u.shape[1])]
         )
         np.testing.assert_allclose(streamed, batch, rtol=1e-12, atol=1e-9)
+
+
+def test_one_profile_per_run_schedules_each_run_on_its_own(linked, model) -> None:  # type: ignore[no-untyped-def]
+    a, b = steady_profile(100.0, 6.0, 4.0), steady_profile(104.0, 5.8, 4.0)
+    runs = simulate_batch([Scenario(a, seed=1), Scenario(b, seed=2)], model=model)
+    both = engine_residuals(runs, linked, profile=[a, b])
+    for i, p in enumerate((a, b)):
+        alone = engine_residuals(runs[i], linked, profile=p)
+        np.testing.assert_allclose(both.dy2[i], alone.dy2[0], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(both.r[i], alone.r[0])
+    with pytest.raises(ConfigError, match="one per run"):
+        engine_residuals(runs, linked, profile=[a])

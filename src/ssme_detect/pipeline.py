@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -96,7 +97,7 @@ class EngineResiduals:
 def engine_residuals(
     runs: Run | RunBatch | Sequence[Run],
     linked: LinkedModel,
-    profile: ProfileLike | None = None,
+    profile: ProfileLike | Sequence[ProfileLike] | None = None,
 ) -> EngineResiduals:
     """Residuals (11) and (12) of the linked model on measured engine runs.
 
@@ -108,8 +109,9 @@ def engine_residuals(
     linked
         The linked model (:func:`default_linked_model`).
     profile
-        The requested-power profile the runs flew; by default the one named in the
-        first run's metadata (``paper``, ``flight``; ``steady`` needs a profile object).
+        The requested-power profile the runs flew, or one per run (a list); by default
+        the one named in the first run's metadata (``paper``, ``flight``; ``steady``
+        needs a profile object).
     """
     if isinstance(runs, Run):
         batch = RunBatch.from_runs([runs])
@@ -133,11 +135,17 @@ def engine_residuals(
                 "cannot be rebuilt from its name (pass the RequestProfile)"
             )
         profile = name
-    prof = resolve_profile(profile)
     t = first.t_s
-    r1 = schedule_of(prof, t)
     n_runs = len(batch)
-    r = np.broadcast_to(r1, (n_runs, *r1.shape)).copy()
+    if isinstance(profile, list | tuple):
+        if len(profile) != n_runs:
+            raise ConfigError(
+                f"profile must be one profile or one per run ({n_runs}); got {len(profile)}"
+            )
+        r = np.stack([schedule_of(resolve_profile(p), t) for p in profile])
+    else:
+        r1 = schedule_of(resolve_profile(cast(ProfileLike, profile)), t)
+        r = np.broadcast_to(r1, (n_runs, *r1.shape)).copy()
     u = batch.select(list(INPUTS))
     y = batch.select(list(PAPER_OUTPUTS))
     dy1 = StateVariableFilter(linked).run(u, y, r).residual

@@ -201,7 +201,7 @@ class GLR(SequentialDetector):
             raise ConfigError(f"guard must be >= 0; got {guard}")
         start = max(0, end - self.window + 1)
         seg = arr[start : end + 1]
-        valid = np.isfinite(seg).all(axis=1)
+        valid: np.ndarray = np.asarray(np.isfinite(seg).all(axis=1))
         if not valid.all():
             return self._estimate_masked(seg, valid, end, guard)
         z = np.zeros((self.window, self.dim))
