@@ -9,10 +9,10 @@ import pytest
 
 from ssme_detect.classify.windows import AlarmWindows
 from ssme_detect.deficits import deficit_response, estimate_deficits, stuck_severity
-from ssme_detect.engine.profiles import RequestProfile, steady_profile
+from ssme_detect.engine.profiles import steady_profile
 from ssme_detect.errors import ConfigError, DataError
 from ssme_detect.residuals import StateSpaceModel
-from ssme_detect.scenarios import draw_cases, simulate_cases
+from ssme_detect.scenarios import corner_sweeps, draw_cases, simulate_cases
 
 NOISE_VAR = np.array([6.0, 0.018, 35.0, 22.0]) ** 2  # engine.sensors default 1-sigma
 
@@ -74,27 +74,25 @@ def test_deficit_error_is_the_regularisation_bias_plus_the_predicted_noise(linke
     np.testing.assert_allclose(est.position, u + est.deficit)
 
 
-def test_stuck_angle_from_deficits_on_two_profiles(linked_model) -> None:  # type: ignore[no-untyped-def]
-    # OPOV stuck on profiles that command it past 50 deg (109 %, MR 6.5), never seen in
-    # identification as a fault; onsets random in 1-3 s, default sensor noise
-    duration = 14.0
-    sweep = RequestProfile(
-        np.array([0.0, 1.0, 2.0, duration]),
-        np.array([100.0, 100.0, 109.0, 109.0]),
-        np.array([6.0, 6.0, 6.5, 6.5]),
-        name="sweep",
-    )
-    profiles = [steady_profile(109.0, 6.5, duration), sweep]
-    grid = {"opov-stuck": list(np.linspace(45.25, 49.75, 10))}
+@pytest.fixture(scope="module")
+def stuck_grid(linked_model):  # type: ignore[no-untyped-def]
+    """Stuck-valve windows at 10 unseen angles per valve on the two corner sweeps."""
+    duration = 18.0
+    profiles = list(corner_sweeps(duration))
+    grid = {
+        "opov-stuck": list(np.linspace(45.25, 49.75, 10)),
+        "fpov-stuck": list(np.linspace(53.4, 59.1, 10)),
+    }
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # 109 % sits on the edge of the linked model
         nominal = draw_cases(["none"], 60, seed=1, duration=duration, profiles=profiles)
         aw = AlarmWindows.calibrate(
             simulate_cases(nominal, linked_model, duration=duration)[1].dy2, alpha=0.05
         )
+        out = []
         for k, prof in enumerate(profiles):
             cases = draw_cases(
-                ["opov-stuck"],
+                ["opov-stuck", "fpov-stuck"],
                 10,
                 seed=2 + k,
                 duration=duration,
@@ -106,11 +104,30 @@ def test_stuck_angle_from_deficits_on_two_profiles(linked_model) -> None:  # typ
             sel = aw.select(res.dy2)
             assert sel.complete.all()
             dy, u, r = (aw.extract(a, sel) for a in (res.dy2, res.u, res.r))
-            est = estimate_deficits(linked_model, dy, u, r, np.diag(aw.cov))
-            s_hat = stuck_severity(est, 0)
             truth = np.array([c.magnitude for c in cases])
-            # measured MAE 0.03-0.05 deg: the model error of the linked model at 109 %
-            assert np.mean(np.abs(s_hat - truth)) < 0.15
+            valve = np.array([0 if c.label == "opov-stuck" else 1 for c in cases])
+            out.append((dy, u, r, np.diag(aw.cov), truth, valve))
+    return out
+
+
+def test_stuck_angle_from_deficits_on_two_unseen_profiles(linked_model, stuck_grid) -> None:  # type: ignore[no-untyped-def]
+    # stuck valves at 10 angles per valve between the paper's training extremes, on two
+    # profiles other than the paper's, onsets random in 1-3 s, default sensor noise;
+    # no training: the angle is read off the estimated valve position
+    for dy, u, r, var, truth, valve in stuck_grid:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mid = estimate_deficits(linked_model, dy, u, r, var)
+            req = estimate_deficits(linked_model, dy, u, r, var, operating_point="request")
+        for v in (0, 1):
+            sel = valve == v
+            err_mid = np.abs(stuck_severity(mid, v)[sel] - truth[sel])
+            err_req = np.abs(stuck_severity(req, v)[sel] - truth[sel])
+            # measured MAE 0.04 (OPOV) and 0.10-0.18 deg (FPOV); the FPOV angle scheduled
+            # on the request alone is 0.7-1.6 deg low: the gain at the midpoint matters
+            assert err_mid.mean() < 0.3
+            if v == 1:
+                assert err_req.mean() > 2 * err_mid.mean()
 
 
 def test_sensor_bias_is_left_unexplained_by_valve_deficits(linked_model) -> None:  # type: ignore[no-untyped-def]
@@ -140,5 +157,7 @@ def test_bad_inputs_are_clear_errors(linked_model) -> None:  # type: ignore[no-u
         estimate_deficits(linked_model, dy, u, r, NOISE_VAR, smoothing=0.0)
     with pytest.raises(DataError, match="u must be finite"):
         estimate_deficits(linked_model, dy, np.full_like(u, np.nan), r, NOISE_VAR)
+    with pytest.raises(ConfigError, match="operating_point must be 'midpoint' or 'request'"):
+        estimate_deficits(linked_model, dy, u, r, NOISE_VAR, operating_point="actual")
     with pytest.raises(ConfigError, match="linked must be a LinkedModel"):
         deficit_response("model", r)  # type: ignore[arg-type]

@@ -35,6 +35,22 @@ follow as :math:`\hat p = u + \hat d`, and the part of the residual the deficits
 explain, :math:`\delta y_2 - \Phi \hat d`, is large for faults that are not valve
 faults (a sensor bias, a turbine efficiency loss, a leak).
 
+**Where to schedule.** A stuck valve can hold the engine far from the requested
+operating point (an FPOV stuck 10 deg below its command takes hundreds of psia off Pc),
+and the quasilinear model's gains change along the way. The response to a deficit is
+the integral of the local gain from the requested point to the actual one, which the
+gain at the *midpoint* approximates to second order (the secant, or trapezoidal, rule).
+With ``operating_point="midpoint"`` (the default) :math:`\Phi` is scheduled on
+
+.. math::
+    r_\text{mid}(k) = r(k) + \tfrac12 J(k)^{-1}\, \overline{\delta y}_{P_c, MR}(k),
+    \qquad J = \partial y_0 / \partial r,
+
+where :math:`\overline{\delta y}` is the Pc and MR residual smoothed over
+``smooth`` samples and :math:`J` the ``2 x 2`` sensitivity of the model's trim outputs
+(Pc, MR) to the schedule (power, MR), by central differences; ``"request"`` schedules
+on :math:`r` itself.
+
 For a valve stuck at :math:`s` the position is :math:`\min(u, s)`; the samples where
 the deficit is clearly negative (bound) have :math:`\hat p \approx s`, which gives the
 model-based severity :func:`stuck_severity`.
@@ -49,7 +65,13 @@ import numpy as np
 from .errors import ConfigError, DataError, describe
 from .ident.linked import LinkedModel
 
-__all__ = ["DeficitEstimate", "deficit_response", "estimate_deficits", "stuck_severity"]
+__all__ = [
+    "DeficitEstimate",
+    "deficit_response",
+    "estimate_deficits",
+    "midpoint_schedule",
+    "stuck_severity",
+]
 
 
 def deficit_response(linked: LinkedModel, r: np.ndarray) -> np.ndarray:
@@ -108,6 +130,8 @@ def estimate_deficits(
     noise_var: np.ndarray,
     *,
     smoothing: float = 1.0,
+    operating_point: str = "midpoint",
+    smooth: int = 9,
 ) -> DeficitEstimate:
     r"""Deficits :math:`\hat d` of windows (see the module docstring).
 
@@ -122,6 +146,11 @@ def estimate_deficits(
         Per-channel noise variance ``(p,)`` (the weights :math:`W`).
     smoothing
         :math:`\lambda > 0`, on the second difference of the deficit [1/deg^2].
+    operating_point
+        ``"midpoint"`` (schedule :math:`\Phi` halfway between the requested and the
+        actual operating point) or ``"request"`` (on ``r``).
+    smooth
+        Samples of the moving average of the Pc and MR residual for the midpoint.
     """
     res = _array("dy", dy, ndim=3)
     cmd = _array("u", u, ndim=3)
@@ -141,6 +170,14 @@ def estimate_deficits(
         raise ConfigError(f"smoothing must be finite and > 0; got {smoothing!r}")
     if n_s < 3:
         raise DataError(f"windows must hold at least 3 samples; got {n_s}")
+    if operating_point == "midpoint":
+        if not isinstance(smooth, int) or smooth < 1:
+            raise ConfigError(f"smooth must be an integer >= 1; got {describe(smooth)}")
+        sched = midpoint_schedule(linked, sched, res, smooth=smooth)
+    elif operating_point != "request":
+        raise ConfigError(
+            f"operating_point must be 'midpoint' or 'request'; got {describe(operating_point)}"
+        )
     d2 = np.zeros((n_s - 2, n_s))
     idx = np.arange(n_s - 2)
     d2[idx, idx], d2[idx, idx + 1], d2[idx, idx + 2] = 1.0, -2.0, 1.0
@@ -157,6 +194,34 @@ def estimate_deficits(
             deficit[i0 + j] = x.reshape(n_s, m)
             unexplained[i0 + j] = (y - a @ x).reshape(n_s, p)
     return DeficitEstimate(deficit, cmd + deficit, unexplained)
+
+
+def midpoint_schedule(
+    linked: LinkedModel, r: np.ndarray, dy: np.ndarray, *, smooth: int = 9
+) -> np.ndarray:
+    r"""The schedule halfway to the operating point the residual says the engine is at.
+
+    :math:`r + \tfrac12 J^{-1} \overline{\delta y}_{P_c, MR}` (module docstring), with
+    the Pc and MR residual (outputs 0 and 1, the quantities the schedule requests)
+    smoothed by a centred moving average of ``smooth`` samples.
+    """
+    from scipy.ndimage import uniform_filter1d
+
+    off = uniform_filter1d(dy[:, :, :2], size=smooth, axis=1, mode="nearest")
+    steps = np.array([0.5, 0.02])  # % RPL and MR: well inside the linked model's grid
+    jac = np.empty((*r.shape[:2], 2, 2))
+    for j, h in enumerate(steps):
+        e = np.zeros(2)
+        e[j] = h
+        hi = linked.scheduled(r + e).y0
+        lo = linked.scheduled(r - e).y0
+        jac[..., :, j] = (
+            np.broadcast_to(hi, (*r.shape[:2], hi.shape[-1]))[..., :2]
+            - np.broadcast_to(lo, (*r.shape[:2], lo.shape[-1]))[..., :2]
+        ) / (2 * h)
+    shift = np.linalg.solve(jac, off[..., None])[..., 0]
+    out: np.ndarray = r + 0.5 * shift
+    return out
 
 
 def stuck_severity(

@@ -40,6 +40,7 @@ __all__ = [
     "DIAGNOSIS_MODES",
     "FaultCase",
     "ModeDraw",
+    "corner_sweeps",
     "draw_cases",
     "mode_draw",
     "random_profile",
@@ -187,6 +188,32 @@ def random_profile(
     p_pts.append(pw[-1])
     m_pts.append(m[-1])
     return RequestProfile(np.array(t), np.array(p_pts), np.array(m_pts), name=name)
+
+
+def corner_sweeps(duration: float = 18.0) -> tuple[RequestProfile, RequestProfile]:
+    """Two fixed profiles that command both valves past their stuck-valve ranges.
+
+    ``corner-sweep-a`` climbs from 100 % / MR 6.0 to 109 % / MR 6.5 (OPOV commanded
+    at 51.2 deg) by 2 s, then sweeps to MR 5.5 (FPOV at 64 deg) at 6-7 s;
+    ``corner-sweep-b`` starts at 104 % / MR 5.8, reaches 109 % / MR 5.5 by 2 s and
+    sweeps to 108 % / MR 6.5 at 7-8 s. Neither is drawn by :func:`random_profile`'s
+    piecewise holds, and neither is the paper's profile: they are test profiles.
+    """
+    if not duration > 8.0:
+        raise ConfigError(f"duration must exceed 8 s; got {duration!r}")
+    a = RequestProfile(
+        np.array([0.0, 1.0, 2.0, 6.0, 7.0, duration]),
+        np.array([100.0, 100.0, 109.0, 109.0, 109.0, 109.0]),
+        np.array([6.0, 6.0, 6.5, 6.5, 5.5, 5.5]),
+        name="corner-sweep-a",
+    )
+    b = RequestProfile(
+        np.array([0.0, 1.0, 2.0, 7.0, 8.0, duration]),
+        np.array([104.0, 104.0, 109.0, 109.0, 108.0, 108.0]),
+        np.array([5.8, 5.8, 5.5, 5.5, 6.5, 6.5]),
+        name="corner-sweep-b",
+    )
+    return a, b
 
 
 def draw_cases(
