@@ -76,3 +76,13 @@ def test_bad_scaling_is_refused() -> None:
         net.set_input_scaling(np.zeros(3), 1.0)
     with pytest.raises(ConfigError, match=r"scale must be finite and > 0; got 0\.0"):
         net.set_input_scaling(np.zeros(4), 0.0)
+
+
+def test_linear_output_is_not_squashed() -> None:
+    net = FeedForward(3, 4, 1, seed=1, output="linear")
+    with torch.no_grad():
+        net.b2.fill_(5.0)
+    x = np.zeros((2, 3))
+    assert np.all(net.evaluate(x) > 1.0)  # a sigmoid output could not exceed 1
+    with pytest.raises(ConfigError, match="output must be 'sigmoid' or 'linear'"):
+        FeedForward(3, 4, 1, output="relu")

@@ -58,6 +58,9 @@ class FeedForward(torch.nn.Module):
     dtype
         Floating-point type of the weights (float64 by default: the networks are small,
         and double precision keeps training reproducible to the last bit on one machine).
+    output
+        ``"sigmoid"`` (the paper's output units) or ``"linear"``, :math:`y = W_2 h + b_2`,
+        for a regression head whose answer must not be squashed into (0, 1).
     """
 
     w1: torch.nn.Parameter
@@ -75,8 +78,12 @@ class FeedForward(torch.nn.Module):
         *,
         seed: int = 0,
         dtype: torch.dtype = torch.float64,
+        output: str = "sigmoid",
     ) -> None:
         super().__init__()
+        if output not in ("sigmoid", "linear"):
+            raise ConfigError(f"output must be 'sigmoid' or 'linear'; got {describe(output)}")
+        self.output = output
         n_in = check_count("n_inputs", n_inputs)
         n_hid = check_count("n_hidden", n_hidden)
         n_out = check_count("n_outputs", n_outputs)
@@ -103,7 +110,7 @@ class FeedForward(torch.nn.Module):
 
     @property
     def n_outputs(self) -> int:
-        """Number of sigmoid output units."""
+        """Number of output units."""
         return int(self.w2.shape[0])
 
     def set_input_scaling(self, mean: np.ndarray, scale: float) -> None:
@@ -129,7 +136,8 @@ class FeedForward(torch.nn.Module):
         .. math::  y = \operatorname{sig}(W_2\, \operatorname{sig}(W_1 z + b_1) + b_2)
         """
         h = torch.sigmoid(torch.nn.functional.linear(z, self.w1, self.b1))
-        return torch.sigmoid(torch.nn.functional.linear(h, self.w2, self.b2))
+        y = torch.nn.functional.linear(h, self.w2, self.b2)
+        return torch.sigmoid(y) if self.output == "sigmoid" else y
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Output activations, shape ``(n, n_outputs)``, of inputs ``(n, n_inputs)``."""

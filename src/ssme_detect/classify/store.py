@@ -74,6 +74,7 @@ def save_classifier(clf: TwoLevelClassifier, path: str | Path) -> tuple[Path, Pa
                 "n_inputs": net.n_inputs,
                 "n_hidden": net.n_hidden,
                 "n_outputs": net.n_outputs,
+                "output": net.output,
                 "dtype": str(net.w1.dtype).removeprefix("torch."),
                 "input_scale": float(net.input_scale.item()),
                 "training": asdict(clf.reports_[name]),
@@ -154,7 +155,11 @@ def _read_doc(p: Path) -> dict[str, Any]:
 def _network(name: str, spec: dict[str, Any], tensors: dict[str, torch.Tensor]) -> FeedForward:
     dtype = {"float32": torch.float32, "float64": torch.float64}[str(spec["dtype"])]
     net = FeedForward(
-        int(spec["n_inputs"]), int(spec["n_hidden"]), int(spec["n_outputs"]), dtype=dtype
+        int(spec["n_inputs"]),
+        int(spec["n_hidden"]),
+        int(spec["n_outputs"]),
+        dtype=dtype,
+        output=str(spec.get("output", "sigmoid")),
     )
     prefix = f"{name}."
     state = {k.removeprefix(prefix): v for k, v in tensors.items() if k.startswith(prefix)}

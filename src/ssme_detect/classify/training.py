@@ -121,6 +121,7 @@ def train_network(
     weight_decay: float = WEIGHT_DECAY,
     tol: float = TOL,
     device: str = "cpu",
+    output: str = "sigmoid",
 ) -> tuple[FeedForward, TrainReport]:
     """Train a ``n_inputs -> hidden -> n_outputs`` sigmoid network on ``(x, targets)``.
 
@@ -129,7 +130,8 @@ def train_network(
     x
         Training windows, ``(n, n_inputs)``, finite.
     targets
-        Target activations, ``(n, n_outputs)``, in [0, 1] (one-hot rows in the paper).
+        Target activations, ``(n, n_outputs)``, in [0, 1] (one-hot rows in the paper);
+        any finite values for ``output="linear"``.
     hidden
         Hidden sigmoid units (paper: 20).
     seed
@@ -144,6 +146,8 @@ def train_network(
         Stop once the mean squared error is at most ``tol``.
     device
         "cpu" or "cuda" (ConfigError when CUDA is asked for but not available).
+    output
+        Output units: ``"sigmoid"`` (the paper's) or ``"linear"`` (regression).
 
     Returns
     -------
@@ -155,7 +159,7 @@ def train_network(
     """
     xs = check_matrix("x", x)
     ts = check_matrix("targets", targets, n_rows=xs.shape[0])
-    if ts.min() < 0.0 or ts.max() > 1.0:
+    if output == "sigmoid" and (ts.min() < 0.0 or ts.max() > 1.0):
         raise DataError(
             f"targets must lie in [0, 1] (sigmoid activations); got values in "
             f"[{ts.min():g}, {ts.max():g}]"
@@ -167,7 +171,7 @@ def train_network(
     stop = check_in_range("tol", tol, 0.0, math.inf)
     dev = check_device(device)
 
-    net = FeedForward(xs.shape[1], n_hidden, ts.shape[1], seed=seed)
+    net = FeedForward(xs.shape[1], n_hidden, ts.shape[1], seed=seed, output=output)
     net.set_input_scaling(*input_scaling(xs))
     net.to(dev)
     # Standardise once, outside the loop: besides saving work, this keeps every op of a
