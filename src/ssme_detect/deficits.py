@@ -58,12 +58,13 @@ model-based severity :func:`stuck_severity`.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import ConfigError, DataError, describe
-from .ident.linked import LinkedModel
+from .ident.linked import ExtrapolationWarning, LinkedModel
 
 __all__ = [
     "DeficitEstimate",
@@ -213,8 +214,11 @@ def midpoint_schedule(
     for j, h in enumerate(steps):
         e = np.zeros(2)
         e[j] = h
-        hi = linked.scheduled(r + e).y0
-        lo = linked.scheduled(r - e).y0
+        with warnings.catch_warnings():
+            # the probes step half a percent past a schedule on the hull's edge on purpose
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            hi = linked.scheduled(r + e).y0
+            lo = linked.scheduled(r - e).y0
         jac[..., :, j] = (
             np.broadcast_to(hi, (*r.shape[:2], hi.shape[-1]))[..., :2]
             - np.broadcast_to(lo, (*r.shape[:2], lo.shape[-1]))[..., :2]

@@ -151,11 +151,16 @@ def random_profile(
     mr: tuple[float, float] = (5.5, 6.5),
     n_segments: int = 4,
     ramp_s: float = 1.0,
+    edge: float = 0.5,
     name: str = "random",
 ) -> RequestProfile:
     r"""A random piecewise-linear request: ``n_segments`` holds joined by ramps.
 
-    The hold levels are uniform in ``power`` [% RPL] and ``mr``; the hold lengths are
+    The hold levels are drawn in ``power`` [% RPL] and ``mr`` from
+    :math:`\mathrm{Beta}(e, e)` scaled to each range, with ``edge`` :math:`e`: 1 is
+    uniform, the default 0.5 (the arcsine law) puts more holds near the edges and
+    corners of the box, where stuck valves bind hardest and the linked model is
+    least accurate, so that a diagnoser trained on such profiles has seen them; the hold lengths are
     0.25 s plus a flat-Dirichlet share of what the ``n_segments - 1`` ramps of
     ``ramp_s`` seconds leave of ``duration``. The default box is the linked
     model's envelope at its top (100-109 %, MR 5.5-6.5), where the valve commands pass
@@ -172,8 +177,10 @@ def random_profile(
             f"duration must exceed (n_segments - 1) * ramp_s + 0.25 * n_segments = {need:g} s; "
             f"got {duration!r}"
         )
-    pw = rng.uniform(*power, size=n_segments)
-    m = rng.uniform(*mr, size=n_segments)
+    if not 0.0 < edge <= 1.0:
+        raise ConfigError(f"edge must be in (0, 1]; got {edge!r}")
+    pw = power[0] + (power[1] - power[0]) * rng.beta(edge, edge, size=n_segments)
+    m = mr[0] + (mr[1] - mr[0]) * rng.beta(edge, edge, size=n_segments)
     # hold lengths: 0.25 s each plus a uniform (Dirichlet) share of the rest
     spare = duration - ramp_s * (n_segments - 1) - 0.25 * n_segments
     holds = 0.25 + spare * rng.dirichlet(np.ones(n_segments))
