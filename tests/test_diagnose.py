@@ -190,3 +190,25 @@ def test_bad_use_is_a_clear_error(trained) -> None:  # type: ignore[no-untyped-d
         )  # fmt: skip
     with pytest.raises(ConfigError, match="n_train must be a positive integer"):
         DiagnoserSettings(n_train=0)
+
+
+def test_save_and_load_give_the_same_diagnoses(trained, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from ssme_detect.classify.diagnoser_store import load_diagnoser, save_diagnoser
+
+    diag, _, _, test = trained
+    json_path, tensors, linked = save_diagnoser(diag, tmp_path / "diag.json")
+    assert tensors.suffix == ".safetensors"
+    assert linked.name == "diag.linked.json"
+    back = load_diagnoser(json_path)
+    a = diag.diagnose_evidence(test.evidence)
+    b = back.diagnose_evidence(test.evidence)
+    assert [(x.label, x.severity, x.interval) for x in a] == [
+        (x.label, x.severity, x.interval) for x in b
+    ]
+    blob = bytearray(tensors.read_bytes())
+    blob[-1] ^= 1
+    tensors.write_bytes(bytes(blob))
+    with pytest.raises(DataError, match="does not match the SHA-256"):
+        load_diagnoser(json_path)
+    with pytest.raises(ConfigError, match=r"path must end in \.json"):
+        save_diagnoser(diag, tmp_path / "diag.bin")
