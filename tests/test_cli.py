@@ -369,3 +369,18 @@ def test_cache_dir_falls_back_when_home_is_unusable(
     assert cache.cache_dir() == tmp_path / "ssme-detect-cache"
     monkeypatch.setenv("SSME_DETECT_CACHE", str(tmp_path / "mine"))
     assert cache.cache_dir() == tmp_path / "mine"
+
+
+def test_diagnosis_command_writes_its_measurements(tmp_path: Path) -> None:
+    # a small draw (the defaults take minutes): the numbers are checked in
+    # tests/test_diagnose.py; here the command, its JSON and its table
+    out = tmp_path / "diag.json"
+    argv = ["diagnosis", "--n-train", "20", "--n-calibration", "20", "--n-test", "5",
+            "--n-grid", "2", "--json", str(out)]  # fmt: skip
+    _ok(argv)
+    doc = _strict_json(out)
+    assert {"grid", "random", "withheld", "none", "baseline", "training"} <= set(doc)
+    assert [g["profile"] for g in doc["grid"]] == ["corner-sweep-a", "corner-sweep-b"]
+    assert 0.0 <= doc["random"]["interval_coverage"] <= 1.0
+    assert doc["withheld"]["mode"] == "sensor-bias:pc_psia"
+    assert doc["provenance"]["config"]["n_train"] == 20

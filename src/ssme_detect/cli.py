@@ -342,6 +342,64 @@ def reproduce(
     _reproduce_table(_run_reproduce(out, seed, json_path, con), con)
 
 
+@app.command()
+def diagnosis(
+    seed: Annotated[int, typer.Option(help="Seed of every draw and network.")] = 0,
+    n_train: Annotated[int, typer.Option(help="Training runs per fault mode.")] = 120,
+    n_calibration: Annotated[int, typer.Option(help="Calibration runs per mode.")] = 50,
+    n_test: Annotated[int, typer.Option(help="Test runs per mode (random profiles).")] = 40,
+    n_grid: Annotated[int, typer.Option(help="Grid runs per valve and profile.")] = 20,
+    json_path: JsonOpt = None,
+) -> None:
+    """Train the diagnosis level on every fault mode and measure it on fresh faults."""
+    from .diagnose import DiagnoserSettings
+    from .diagnosis_report import diagnosis_report
+    from .pipeline import default_linked_model
+
+    con = _console()
+    say = lambda m: con.print(f"[dim]{m}[/dim]")  # noqa: E731
+    settings = DiagnoserSettings(seed=seed, n_train=n_train, n_calibration=n_calibration)
+    result = diagnosis_report(
+        default_linked_model(progress=say), settings, n_test=n_test, n_grid=n_grid, progress=say
+    )
+    config = {"command": "diagnosis", "seed": seed, "n_train": n_train,
+              "n_calibration": n_calibration, "n_test": n_test, "n_grid": n_grid}  # fmt: skip
+    _emit(json_path, result, config, seed)
+    _diagnosis_table(result, con)
+
+
+def _diagnosis_table(result: dict[str, Any], con: Any) -> None:
+    from rich import box
+    from rich.table import Table
+
+    table = Table(title="diagnosis level on fresh faults", box=box.SIMPLE, pad_edge=False)
+    for col in ("test", "windows", "part acc.", "mode acc.", "severity MAE", "90% coverage"):
+        table.add_column(col)
+    for g in result["grid"]:
+        table.add_row(
+            f"stuck grid, {g['profile']}", str(g["windows"]), f"{g['part_accuracy']:.3f}",
+            f"{g['mode_accuracy']:.3f}", f"{g['severity_mae_deg']:.3f} deg",
+            f"{g['interval_coverage']:.3f}",
+        )  # fmt: skip
+    r = result["random"]
+    table.add_row(
+        "all modes, random profiles", str(r["windows"]), f"{r['part_accuracy']:.3f}",
+        f"{r['exact_accuracy']:.3f}", "per mode (JSON)", f"{r['interval_coverage']:.3f}",
+    )  # fmt: skip
+    b = result["baseline"]
+    table.add_row(
+        "baseline: sklearn MLP", str(r["windows"]), f"{b['part_accuracy']:.3f}",
+        f"{b['exact_accuracy']:.3f}", "-", "-",
+    )  # fmt: skip
+    con.print(table)
+    w, n = result["withheld"], result["none"]
+    con.print(
+        f"withheld {w['mode']}: called unknown {w['unknown_rate']:.3f}; known faults called "
+        f"unknown {w['known_called_unknown']:.3f}; fault-free runs alarming "
+        f"{n['alarm_rate']:.3f} (target {n['target']:g})"
+    )
+
+
 def _parse_indices(text: str) -> tuple[int, ...] | None:
     from .errors import ConfigError
 

@@ -84,5 +84,5 @@ def test_linear_output_is_not_squashed() -> None:
         net.b2.fill_(5.0)
     x = np.zeros((2, 3))
     assert np.all(net.evaluate(x) > 1.0)  # a sigmoid output could not exceed 1
-    with pytest.raises(ConfigError, match="output must be 'sigmoid' or 'linear'"):
+    with pytest.raises(ConfigError, match="output must be one of"):
         FeedForward(3, 4, 1, output="relu")

@@ -113,3 +113,14 @@ def test_cuda_training_matches_the_cpu() -> None:
     gpu, _ = train_network(x, t, hidden=8, seed=0, epochs=100, device="cuda")
     assert gpu.w1.device.type == "cuda"
     np.testing.assert_allclose(gpu.evaluate(x), cpu.evaluate(x), atol=1e-6)
+
+
+def test_softmax_outputs_train_on_the_cross_entropy_and_sum_to_one() -> None:
+    rng = np.random.default_rng(4)
+    x = np.concatenate([rng.normal(-1.0, 0.3, (40, 5)), rng.normal(1.0, 0.3, (40, 5))])
+    t = np.repeat(np.eye(2), 40, axis=0)
+    net, rep = train_network(x, t, hidden=4, epochs=200, output="softmax", tol=0.0)
+    p = net.evaluate(x)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-12)
+    assert np.mean(p.argmax(axis=1) == t.argmax(axis=1)) == 1.0  # separated by 6 sd
+    assert rep.mse < rep.initial_mse

@@ -9,13 +9,16 @@ mode it was trained on, in operation (any onset, any profile):
    (:mod:`~ssme_detect.classify.evidence`), standardised and compressed,
    :math:`z = \operatorname{asinh}((x - \mu)/\sigma)`, so that a gross fault does not
    dominate the scale.
-3. **Mode** -- a feedforward network like the paper's (sigmoid hidden and output units,
-   one output per mode, back-propagation on one-hot targets) gives activations
-   :math:`a_k`; the answer is :math:`\arg\max_k a_k`, unless the Mahalanobis gate
+3. **Mode** -- a feedforward network like the paper's (sigmoid hidden units, one
+   output per mode) gives activations :math:`a_k`. Its outputs are a softmax trained on
+   the cross-entropy, not the paper's sigmoids on the squared error: with twelve modes
+   that was the better of the two on the random-profile test (``ssme-detect
+   diagnosis``), and the activations are probabilities. The answer is
+   :math:`\arg\max_k a_k`, unless the Mahalanobis gate
    (:class:`~ssme_detect.classify.openset.MahalanobisGate`) finds :math:`z` far from
-   every trained mode, then it is "unknown". Modes whose activation is at least half the
-   winner's are reported as ``alternatives``: a valve that froze just before its command
-   rose looks exactly like one stuck at that angle, and the diagnosis says so.
+   every trained mode: then it is "unknown". Modes whose activation is at least half
+   the winner's are reported as ``alternatives``: a valve that froze just before its
+   command rose looks exactly like one stuck at that angle, and the diagnosis says so.
 4. **Severity** -- the mode's :class:`~ssme_detect.classify.ensemble.SeverityEnsemble`
    (model-based base estimate plus learned correction) with its conformal interval.
    An estimate outside the magnitudes the mode was trained on is flagged
@@ -55,7 +58,7 @@ class Diagnosis:
     component
         The part the mode names (``"opov"``, ``"pc_psia"`` ...), or None.
     activations
-        Mode-network activation per trained mode (empty without a window).
+        Mode-network probability per trained mode (empty without a window).
     alternatives
         Other modes with at least half the winner's activation.
     severity, interval
@@ -93,7 +96,7 @@ class FaultDiagnoser:
         Seed of every network (mode network and ensemble members).
     hidden
         Hidden units of the mode network.
-    epochs, weight_decay
+    epochs, weight_decay, lr
         Training of the mode network (:func:`~ssme_detect.classify.training.train_network`).
     gate_alpha
         Probability that a window of a trained mode is called "unknown".
@@ -108,8 +111,9 @@ class FaultDiagnoser:
         *,
         seed: int = 0,
         hidden: int = 32,
-        epochs: int = 3000,
-        weight_decay: float = 1e-5,
+        epochs: int = 1500,
+        weight_decay: float = 1e-4,
+        lr: float = 0.01,
         gate_alpha: float = 0.02,
         interval_alpha: float = 0.1,
         n_members: int = 5,
@@ -118,6 +122,7 @@ class FaultDiagnoser:
         self.hidden = hidden
         self.epochs = epochs
         self.weight_decay = weight_decay
+        self.lr = lr
         self.gate_alpha = gate_alpha
         self.interval_alpha = interval_alpha
         self.n_members = n_members
@@ -169,8 +174,10 @@ class FaultDiagnoser:
             hidden=self.hidden,
             seed=self.seed,
             epochs=self.epochs,
+            lr=self.lr,
             weight_decay=self.weight_decay,
             tol=0.0,
+            output="softmax",
         )
         self.gate_ = MahalanobisGate(self.gate_alpha).fit(z, k, zc, kc)
         self.ensembles_: dict[str, SeverityEnsemble] = {}

@@ -30,7 +30,8 @@ __all__ = ["SCHEMA", "load_diagnoser", "save_diagnoser"]
 
 SCHEMA = "ssme-detect/diagnoser/1"
 _PARAMS = (
-    "seed", "hidden", "epochs", "weight_decay", "gate_alpha", "interval_alpha", "n_members",
+    "seed", "hidden", "epochs", "weight_decay", "lr", "gate_alpha", "interval_alpha",
+    "n_members",
 )  # fmt: skip
 
 

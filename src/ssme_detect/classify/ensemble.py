@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DataError, describe
+from ..errors import ConfigError, DataError, describe
 from .conformal import conformal_quantile
 from .networks import FeedForward
 from .training import train_network
@@ -45,6 +45,10 @@ class SeverityEnsemble:
         alpha: float = 0.1,
         seed: int = 0,
     ) -> None:
+        if not isinstance(n_members, int) or n_members < 2:
+            raise ConfigError(
+                f"n_members must be an integer >= 2 (the spread needs two); got {n_members!r}"
+            )
         self.n_members = n_members
         self.hidden = hidden
         self.epochs = epochs

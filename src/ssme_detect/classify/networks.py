@@ -16,7 +16,10 @@ import torch
 from ..errors import ConfigError, describe
 from ._checks import check_count
 
-__all__ = ["FeedForward"]
+__all__ = ["OUTPUTS", "FeedForward"]
+
+#: Output units a network may have.
+OUTPUTS = ("sigmoid", "linear", "softmax")
 
 
 class FeedForward(torch.nn.Module):
@@ -59,8 +62,10 @@ class FeedForward(torch.nn.Module):
         Floating-point type of the weights (float64 by default: the networks are small,
         and double precision keeps training reproducible to the last bit on one machine).
     output
-        ``"sigmoid"`` (the paper's output units) or ``"linear"``, :math:`y = W_2 h + b_2`,
-        for a regression head whose answer must not be squashed into (0, 1).
+        ``"sigmoid"`` (the paper's output units); ``"linear"``, :math:`y = W_2 h + b_2`,
+        for a regression head whose answer must not be squashed into (0, 1); or
+        ``"softmax"``, :math:`y = \operatorname{softmax}(W_2 h + b_2)`, class
+        probabilities that sum to one (trained on the cross-entropy).
     """
 
     w1: torch.nn.Parameter
@@ -81,8 +86,8 @@ class FeedForward(torch.nn.Module):
         output: str = "sigmoid",
     ) -> None:
         super().__init__()
-        if output not in ("sigmoid", "linear"):
-            raise ConfigError(f"output must be 'sigmoid' or 'linear'; got {describe(output)}")
+        if output not in OUTPUTS:
+            raise ConfigError(f"output must be one of {list(OUTPUTS)}; got {describe(output)}")
         self.output = output
         n_in = check_count("n_inputs", n_inputs)
         n_hid = check_count("n_hidden", n_hidden)
@@ -135,9 +140,17 @@ class FeedForward(torch.nn.Module):
 
         .. math::  y = \operatorname{sig}(W_2\, \operatorname{sig}(W_1 z + b_1) + b_2)
         """
+        y = self.pre_output(z)
+        if self.output == "sigmoid":
+            return torch.sigmoid(y)
+        if self.output == "softmax":
+            return torch.softmax(y, dim=-1)
+        return y
+
+    def pre_output(self, z: torch.Tensor) -> torch.Tensor:
+        r"""The output units' input :math:`W_2 h + b_2` (logits) of standardised ``z``."""
         h = torch.sigmoid(torch.nn.functional.linear(z, self.w1, self.b1))
-        y = torch.nn.functional.linear(h, self.w2, self.b2)
-        return torch.sigmoid(y) if self.output == "sigmoid" else y
+        return torch.nn.functional.linear(h, self.w2, self.b2)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Output activations, shape ``(n, n_outputs)``, of inputs ``(n, n_inputs)``."""

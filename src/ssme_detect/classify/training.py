@@ -73,7 +73,8 @@ class TrainReport:
     initial_mse, mse
         Mean squared output error before and after training.
     objective
-        Final value of the objective (mean squared error plus the L2 penalty).
+        Final value of the objective: the mean squared error (the cross-entropy for
+        softmax outputs) plus the L2 penalty.
     converged
         True when training stopped early because ``mse <= tol``; False when it used
         all ``epochs`` (usual with the default penalty, which keeps outputs off 0 and 1).
@@ -147,7 +148,10 @@ def train_network(
     device
         "cpu" or "cuda" (ConfigError when CUDA is asked for but not available).
     output
-        Output units: ``"sigmoid"`` (the paper's) or ``"linear"`` (regression).
+        Output units: ``"sigmoid"`` (the paper's, on the squared error), ``"linear"``
+        (regression, squared error) or ``"softmax"`` (classification: the
+        cross-entropy :math:`-\\frac1n \\sum_j \\log y_{c_j}(x_j)` of the target
+        classes :math:`c_j = \\arg\\max t_j` replaces the squared error in :math:`J`).
 
     Returns
     -------
@@ -159,7 +163,7 @@ def train_network(
     """
     xs = check_matrix("x", x)
     ts = check_matrix("targets", targets, n_rows=xs.shape[0])
-    if output == "sigmoid" and (ts.min() < 0.0 or ts.max() > 1.0):
+    if output != "linear" and (ts.min() < 0.0 or ts.max() > 1.0):
         raise DataError(
             f"targets must lie in [0, 1] (sigmoid activations); got values in "
             f"[{ts.min():g}, {ts.max():g}]"
@@ -188,20 +192,27 @@ def train_network(
 
     taken = 0
     initial_mse = math.nan
+    labels = tt.argmax(dim=1) if output == "softmax" else None
     while True:
         opt.zero_grad(set_to_none=True)
-        err = torch.mean((net.propagate(zt) - tt) ** 2)
+        if labels is None:
+            err = torch.mean((net.propagate(zt) - tt) ** 2)
+            fit = err
+        else:  # cross-entropy on the logits; the squared error is reported alike
+            logits = net.pre_output(zt)
+            fit = torch.nn.functional.cross_entropy(logits, labels)
+            err = torch.mean((torch.softmax(logits, dim=1) - tt) ** 2)
         mse = float(err.item())  # of the current weights
         if taken == 0:
             initial_mse = mse
         if mse <= stop or taken == n_epochs:
             break
-        (err + penalty()).backward()
+        (fit + penalty()).backward()
         opt.step()
         taken += 1
     net.eval()
     with torch.no_grad():
-        objective = mse + float(penalty().item())
+        objective = float(fit.item()) + float(penalty().item())
     return net, TrainReport(
         epochs=taken,
         initial_mse=initial_mse,
