@@ -212,3 +212,49 @@ def test_save_and_load_give_the_same_diagnoses(trained, tmp_path) -> None:  # ty
         load_diagnoser(json_path)
     with pytest.raises(ConfigError, match=r"path must end in \.json"):
         save_diagnoser(diag, tmp_path / "diag.bin")
+
+
+def test_default_diagnoser_is_trained_once_then_read_from_the_cache(
+    trained, monkeypatch, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    import ssme_detect.diagnose as mod
+
+    diag, train, cal, test = trained
+    calls = []
+
+    def fake_train(linked, settings, progress=None):  # type: ignore[no-untyped-def]
+        calls.append(settings)
+        return diag, train, cal
+
+    import ssme_detect.pipeline
+
+    monkeypatch.setenv("SSME_DETECT_CACHE", str(tmp_path))
+    monkeypatch.setattr(mod, "train_diagnoser", fake_train)
+    monkeypatch.setattr(ssme_detect.pipeline, "default_linked_model", lambda **_: diag.linked_)
+    first = mod.default_diagnoser(SETTINGS)
+    second = mod.default_diagnoser(SETTINGS)
+    assert len(calls) == 1  # the second came from the cache
+    assert first is diag
+    assert second is not diag
+    a = [(d.label, d.severity) for d in second.diagnose_evidence(test.evidence)]
+    assert a == [(d.label, d.severity) for d in diag.diagnose_evidence(test.evidence)]
+
+
+def test_diagnose_command_names_each_fault(trained, monkeypatch, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    import ssme_detect.diagnose as mod
+    from ssme_detect.cli import main
+
+    monkeypatch.setattr(mod, "default_diagnoser", lambda **_: trained[0])
+    out = tmp_path / "d.json"
+    argv = ["diagnose", "--fault", "opov-stuck:47@2", "--fault", "sensor-bias:pc_psia:45@3",
+            "--json", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    runs = json.loads(out.read_text())["runs"]
+    assert [r["fault"] for r in runs] == ["none", "opov-stuck:47@2", "sensor-bias:pc_psia:45@3"]
+    assert runs[0]["diagnosis"] == "none"
+    assert runs[1]["diagnosis"] in ("opov-stuck", "opov-frozen")
+    assert runs[2]["diagnosis"] == "sensor-bias:pc_psia"
+    assert abs(runs[2]["severity"] - 45.0) < 5.0  # psia; noise 6 psia
+    assert main(["diagnose", "--fault", "opov-sticky:47"]) == 2  # a clear error, no training

@@ -236,7 +236,7 @@ def demo(
     out: Annotated[Path, typer.Option(help="Folder for figures.")] = Path("demo-output"),
     json_path: JsonOpt = None,
 ) -> None:
-    """Simulate the paper profile nominal and with the six training faults; save a figure."""
+    """The six training faults, the paper's two tests, and the diagnosis level on new faults."""
     import numpy as np
 
     from .engine import Scenario, parse_faults, simulate_batch
@@ -292,6 +292,7 @@ def demo(
     con.print(table)
     con.print(f"figure: {fig}")
     _reproduce_table(_run_reproduce(out / "reproduce", 0, None, con), con)
+    _run_diagnose(_DEMO_FAULTS, "corner-sweep-a", 0, con)
 
 
 def _run_reproduce(out: Path, seed: int, json_path: Path | None, con: Any) -> dict[str, Any]:
@@ -342,6 +343,90 @@ def reproduce(
     _reproduce_table(_run_reproduce(out, seed, json_path, con), con)
 
 
+_DEMO_FAULTS = (
+    "opov-stuck:47.3@2.2",
+    "fpov-stuck:56.1@1.7",
+    "sensor-bias:pc_psia:40@3",
+    "hpot-efficiency:0.05@2.5",
+    "ox-leak:0.02@2",
+)
+
+
+@app.command()
+def diagnose(
+    fault: Annotated[
+        list[str] | None,
+        typer.Option("--fault", help="<mode>:<args>@<onset s>, one run each; repeatable."),
+    ] = None,
+    profile: Annotated[
+        str, typer.Option(help="corner-sweep-a | corner-sweep-b (18 s each)")
+    ] = "corner-sweep-a",
+    seed: Annotated[int, typer.Option(help="Sensor-noise seed of the first run.")] = 0,
+    json_path: JsonOpt = None,
+) -> None:
+    """Simulate faults (and one fault-free run) and diagnose them with the diagnosis level."""
+    con = _console()
+    result = _run_diagnose(tuple(fault) if fault else _DEMO_FAULTS, profile, seed, con)
+    _emit(json_path, result, {"command": "diagnose", "profile": profile, "seed": seed}, seed)
+
+
+def _run_diagnose(faults: tuple[str, ...], profile: str, seed: int, con: Any) -> dict[str, Any]:
+    import warnings
+
+    from .diagnose import DiagnoserSettings, default_diagnoser
+    from .engine import Scenario, parse_faults, simulate_batch
+    from .errors import ConfigError
+    from .ident.linked import ExtrapolationWarning
+    from .pipeline import engine_residuals
+    from .scenarios import corner_sweeps
+
+    duration = DiagnoserSettings().duration
+    sweeps = {p.name: p for p in corner_sweeps(duration)}
+    if profile not in sweeps:
+        raise ConfigError(f"profile must be one of {list(sweeps)}; got {profile!r}")
+    prof = sweeps[profile]
+    specs = [parse_faults(f) for f in faults]  # bad specs fail before any training
+    say = lambda m: con.print(f"[dim]{m}[/dim]")  # noqa: E731
+    diag = default_diagnoser(progress=say)
+    scen = [Scenario(prof, (), seed=seed)] + [
+        Scenario(prof, f, seed=seed + 1 + i) for i, f in enumerate(specs)
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        runs = simulate_batch(scen, duration=duration)
+        answers = diag.diagnose(engine_residuals(runs, diag.linked_, profile=prof))
+    rows = []
+    for name, d in zip(("none", *faults), answers, strict=True):
+        rows.append(
+            {
+                "fault": name,
+                "diagnosis": d.label,
+                "alternatives": list(d.alternatives),
+                "severity": d.severity,
+                "interval": None if d.interval is None else list(d.interval),
+                "unit": d.unit,
+                "extrapolation": d.extrapolation,
+                "alarm_s": None if d.alarm < 0 else d.alarm * 0.04,
+                "onset_s": None if d.onset < 0 else d.onset * 0.04,
+            }
+        )
+    from rich import box
+    from rich.table import Table
+
+    table = Table(title=f"diagnosis level, profile {profile}", box=box.SIMPLE, pad_edge=False)
+    for col in ("fault", "diagnosis", "severity [90% interval]", "alarm [s]"):
+        table.add_column(col, overflow="fold")
+    for name, d in zip(("none", *faults), answers, strict=True):
+        sev = "-"
+        if d.severity is not None and d.interval is not None:
+            sev = f"{d.severity:.3g} [{d.interval[0]:.3g}, {d.interval[1]:.3g}] {d.unit}"
+        alt = f" (or {', '.join(d.alternatives)})" if d.alternatives else ""
+        alarm = "-" if d.alarm < 0 else f"{d.alarm * 0.04:.2f}"
+        table.add_row(name, d.label + alt, sev, alarm)
+    con.print(table)
+    return {"profile": profile, "runs": rows}
+
+
 @app.command()
 def diagnosis(
     seed: Annotated[int, typer.Option(help="Seed of every draw and network.")] = 0,
@@ -387,6 +472,11 @@ def _diagnosis_table(result: dict[str, Any], con: Any) -> None:
         f"{r['exact_accuracy']:.3f}", "per mode (JSON)", f"{r['interval_coverage']:.3f}",
     )  # fmt: skip
     b = result["baseline"]
+    table.add_row(
+        "paper-style sigmoid outputs", str(r["windows"]),
+        f"{b['sigmoid_output_part_accuracy']:.3f}", f"{b['sigmoid_output_exact_accuracy']:.3f}",
+        "-", "-",
+    )  # fmt: skip
     table.add_row(
         "baseline: sklearn MLP", str(r["windows"]), f"{b['part_accuracy']:.3f}",
         f"{b['exact_accuracy']:.3f}", "-", "-",

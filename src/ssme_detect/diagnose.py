@@ -36,7 +36,14 @@ from .errors import ConfigError, describe
 from .ident.linked import LinkedModel
 from .scenarios import DIAGNOSIS_MODES, FaultCase, draw_cases, simulate_cases
 
-__all__ = ["CaseEvidence", "DiagnoserSettings", "case_evidence", "fit_diagnoser", "train_diagnoser"]
+__all__ = [
+    "CaseEvidence",
+    "DiagnoserSettings",
+    "case_evidence",
+    "default_diagnoser",
+    "fit_diagnoser",
+    "train_diagnoser",
+]
 
 _VALVES = ("opov", "fpov")
 
@@ -155,3 +162,41 @@ def fit_diagnoser(
         cal.evidence, cal.labels, cal.magnitudes,
         front_end=front_end, linked=linked, units=units,
     )  # fmt: skip
+
+
+def default_diagnoser(
+    settings: DiagnoserSettings | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> FaultDiagnoser:
+    """The diagnoser of ``settings`` on the default linked model: cached, or trained.
+
+    Trained once (a few minutes of simulation) and kept in the cache folder
+    (:func:`~ssme_detect.cache.cache_dir`), keyed by the settings, the identification
+    defaults and the package version; a missing or unreadable entry is trained again.
+    """
+    import contextlib
+    import dataclasses
+    import warnings
+
+    from .cache import cache_dir, cache_key
+    from .classify.diagnoser_store import load_diagnoser, save_diagnoser
+    from .errors import DataError
+    from .ident.linked import ExtrapolationWarning
+    from .identification import IdentificationSettings
+    from .pipeline import default_linked_model
+
+    s = settings if settings is not None else DiagnoserSettings()
+    key = {"diagnoser": dataclasses.asdict(s), "ident": IdentificationSettings().to_dict()}
+    path = cache_dir() / (cache_key("diagnoser", key) + ".json")
+    if path.exists():
+        try:
+            return load_diagnoser(path)
+        except (DataError, OSError, ValueError):
+            pass  # stale or damaged: train again
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        diag, _, _ = train_diagnoser(default_linked_model(progress=progress), s, progress=progress)
+    with contextlib.suppress(OSError):  # the cache is a convenience
+        save_diagnoser(diag, path)
+    return diag

@@ -15,7 +15,8 @@ r"""How well the diagnosis level does, measured: ``ssme-detect diagnosis --json 
 * ``withheld`` -- a second diagnoser fitted without the Pc sensor bias: how often that
   fault is called "unknown", and how often known faults are;
 * ``none`` -- fault-free runs that alarm;
-* ``baseline`` -- scikit-learn's :class:`~sklearn.neural_network.MLPClassifier` (one
+* ``baseline`` -- the mode network with the paper's sigmoid outputs on the squared error
+  instead of the softmax, and scikit-learn's :class:`~sklearn.neural_network.MLPClassifier` (one
   hidden layer of the same width, Adam, the same standardised features) trained on the
   same windows: its exact and part accuracy on the random test, and the fit times.
 """
@@ -198,16 +199,20 @@ def _baseline(diag: Any, train: CaseEvidence, test: CaseEvidence) -> dict[str, A
     t_mlp = time.perf_counter() - t0
     t0 = time.perf_counter()
     k = np.array([diag.modes_.index(lab) for lab in train.labels])
-    train_network(
-        z,
-        np.eye(len(diag.modes_))[k],
-        hidden=diag.hidden,
-        seed=diag.seed,
-        epochs=diag.epochs,
-        weight_decay=diag.weight_decay,
-        tol=0.0,
-    )
+    onehot = np.eye(len(diag.modes_))[k]
+    common: dict[str, Any] = {
+        "hidden": diag.hidden,
+        "seed": diag.seed,
+        "epochs": diag.epochs,
+        "lr": diag.lr,
+        "weight_decay": diag.weight_decay,
+        "tol": 0.0,
+    }
+    train_network(z, onehot, output="softmax", **common)
     t_ours = time.perf_counter() - t0
+    # the paper's output units (sigmoids on the squared error) on the same features
+    paper_net, _ = train_network(z, onehot, output="sigmoid", **common)
+    paper_pred = [diag.modes_[j] for j in paper_net.evaluate(zt).argmax(axis=1)]
     pred = mlp.predict(zt)
     lab = test.labels
     return {
@@ -217,6 +222,12 @@ def _baseline(diag: Any, train: CaseEvidence, test: CaseEvidence) -> dict[str, A
             component_of(p) == component_of(t) for p, t in zip(pred, lab, strict=True)
         ),
         "n_iter": int(mlp.n_iter_),
+        "sigmoid_output_exact_accuracy": _rate(
+            p == t for p, t in zip(paper_pred, lab, strict=True)
+        ),
+        "sigmoid_output_part_accuracy": _rate(
+            component_of(p) == component_of(t) for p, t in zip(paper_pred, lab, strict=True)
+        ),
         "fit_seconds": t_mlp,
         "mode_network_fit_seconds": t_ours,
     }
