@@ -11,6 +11,7 @@ from ssme_detect.classify.windows import AlarmWindows
 from ssme_detect.deficits import deficit_response, estimate_deficits, stuck_severity
 from ssme_detect.engine.profiles import steady_profile
 from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.ident.linked import ExtrapolationWarning
 from ssme_detect.residuals import StateSpaceModel
 from ssme_detect.scenarios import corner_sweeps, draw_cases, simulate_cases
 
@@ -84,7 +85,7 @@ def stuck_grid(linked_model):  # type: ignore[no-untyped-def]
         "fpov-stuck": list(np.linspace(53.4, 59.1, 10)),
     }
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # 109 % sits on the edge of the linked model
+        warnings.simplefilter("ignore", ExtrapolationWarning)  # 109 %: the hull's edge
         nominal = draw_cases(["none"], 60, seed=1, duration=duration, profiles=profiles)
         aw = AlarmWindows.calibrate(
             simulate_cases(nominal, linked_model, duration=duration)[1].dy2, alpha=0.05
@@ -116,7 +117,7 @@ def test_stuck_angle_from_deficits_on_two_unseen_profiles(linked_model, stuck_gr
     # no training: the angle is read off the estimated valve position
     for dy, u, r, var, truth, valve in stuck_grid:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+            warnings.simplefilter("ignore", ExtrapolationWarning)
             mid = estimate_deficits(linked_model, dy, u, r, var)
             req = estimate_deficits(linked_model, dy, u, r, var, operating_point="request")
         for v in (0, 1):

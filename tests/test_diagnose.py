@@ -9,6 +9,7 @@ the test draws (and of the calibration draw where a threshold was set on one).
 from __future__ import annotations
 
 import collections
+import dataclasses
 import warnings
 
 import numpy as np
@@ -22,6 +23,7 @@ from ssme_detect.diagnose import (
     train_diagnoser,
 )
 from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.ident.linked import ExtrapolationWarning
 from ssme_detect.scenarios import DIAGNOSIS_MODES, corner_sweeps, draw_cases, simulate_cases
 
 DURATION = 16.0
@@ -32,7 +34,7 @@ LABELS = [m.label for m in DIAGNOSIS_MODES]
 @pytest.fixture(scope="module")
 def trained(linked_model):  # type: ignore[no-untyped-def]
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # 109 % sits on the edge of the linked model
+        warnings.simplefilter("ignore", ExtrapolationWarning)  # 109 %: the hull's edge
         diag, train, cal = train_diagnoser(linked_model, SETTINGS)
         test = case_evidence(
             draw_cases(LABELS, 30, seed=77, duration=DURATION),
@@ -58,7 +60,7 @@ def test_stuck_valves_at_unseen_angles_on_two_other_profiles(trained, linked_mod
             profiles=[prof], magnitudes=grid, onset=(1.0, 3.0),
         )  # fmt: skip
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+            warnings.simplefilter("ignore", ExtrapolationWarning)
             ev = case_evidence(cases, linked_model, diag.front_end_, duration=DURATION)
         assert len(ev.evidence) == 40  # every fault binds and is detected in time
         answers = diag.diagnose_evidence(ev.evidence)
@@ -80,15 +82,19 @@ def test_an_angle_outside_the_training_range_is_flagged_not_clamped(trained, lin
     cases = draw_cases(["opov-stuck"], 4, seed=5, duration=DURATION, profiles=[prof],
                        magnitudes={"opov-stuck": [43.5]}, onset=(1.0, 3.0))  # fmt: skip
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.simplefilter("ignore", ExtrapolationWarning)
         ev = case_evidence(cases, linked_model, diag.front_end_, duration=DURATION)
+    assert len(ev.evidence) == 4
     s, _, _ = diag.severity_of(ev.evidence, "opov-stuck")
     assert np.all(s < 45.0 - 0.5)  # below the trained range, not clamped to 45
-    for d in diag.diagnose_evidence(ev.evidence):
-        if d.label == "opov-stuck":
+    # beyond the trained deficits the gate may well say "unknown" (and the nearest mode
+    # may be the OPOV's drift: a deficit growing as the command climbs); the part named
+    # is the OPOV, and whatever stuck angle is reported is flagged and unclamped
+    answers = diag.diagnose_evidence(ev.evidence)
+    assert all(d.nearest is not None and component_of(d.nearest) == "opov" for d in answers)
+    for d in answers:
+        if d.label == "unknown" or d.label == "opov-stuck":
             assert d.extrapolation
-            assert d.severity is not None
-            assert d.severity < 45.0
 
 
 def test_modes_on_random_profiles(trained) -> None:  # type: ignore[no-untyped-def]
@@ -120,7 +126,7 @@ def test_severity_intervals_cover_at_their_nominal_rate(trained) -> None:  # typ
         hits += list((lo <= test.magnitudes[rows]) & (test.magnitudes[rows] <= hi))
     n_cal = min(sum(lab == m for lab in cal.labels) for m in diag.ensembles_)
     cover = float(np.mean(hits))
-    se = np.sqrt(0.09 / len(hits)) + np.sqrt(0.09 / (n_cal * len(diag.ensembles_)))
+    se = np.sqrt(0.09 / len(hits) + 0.09 / (n_cal * len(diag.ensembles_)))
     assert 0.9 - 3 * se <= cover <= 0.9 + 1 / (n_cal + 1) + 3 * se
 
 
@@ -145,7 +151,7 @@ def test_no_fault_is_none(trained, linked_model) -> None:  # type: ignore[no-unt
     diag = trained[0]
     cases = draw_cases(["none"], 100, seed=123, duration=DURATION)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.simplefilter("ignore", ExtrapolationWarning)
         _, res = simulate_cases(cases, linked_model, duration=DURATION)
     labels = [d.label for d in diag.diagnose(res)]
     assert len(labels) == 100
@@ -212,6 +218,11 @@ def test_save_and_load_give_the_same_diagnoses(trained, tmp_path) -> None:  # ty
         load_diagnoser(json_path)
     with pytest.raises(ConfigError, match=r"path must end in \.json"):
         save_diagnoser(diag, tmp_path / "diag.bin")
+    # the linked model beside it is covered too
+    json_path, _, linked = save_diagnoser(diag, tmp_path / "again.json")
+    linked.write_text(linked.read_text().replace('"dt"', '"dt" ', 1))
+    with pytest.raises(DataError, match=r"linked model .* does not match the SHA-256"):
+        load_diagnoser(json_path)
 
 
 def test_default_diagnoser_is_trained_once_then_read_from_the_cache(
@@ -258,3 +269,29 @@ def test_diagnose_command_names_each_fault(trained, monkeypatch, tmp_path) -> No
     assert runs[2]["diagnosis"] == "sensor-bias:pc_psia"
     assert abs(runs[2]["severity"] - 45.0) < 5.0  # psia; noise 6 psia
     assert main(["diagnose", "--fault", "opov-sticky:47"]) == 2  # a clear error, no training
+
+
+def test_dropouts_leave_the_diagnosis_standing(trained, linked_model) -> None:  # type: ignore[no-untyped-def]
+    # 1 % of the residual samples lost (sensor dropouts, NaN): they get zero weight in
+    # the alarm, the onset, the deficits and the features
+    diag = trained[0]
+    prof = corner_sweeps(DURATION)[1]
+    cases = draw_cases(["opov-stuck", "fpov-stuck", "sensor-bias:pc_psia"], 3, seed=11,
+                       duration=DURATION, profiles=[prof], onset=(1.0, 3.0))  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        _, res = simulate_cases(cases, linked_model, duration=DURATION)
+    rng = np.random.default_rng(12)
+    holes = rng.random(res.dy2.shape[:2]) < 0.01
+    dy2 = res.dy2.copy()
+    dy2[holes] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        clean = diag.diagnose(res)
+        lossy = diag.diagnose(dataclasses.replace(res, dy2=dy2))
+    assert [d.component for d in lossy] == [d.component for d in clean]
+    tol = {"deg": 0.2, "psia": 1.0}  # a tenth of the grid's bound; a sixth of Pc's sigma
+    for a, b in zip(clean, lossy, strict=True):
+        assert a.severity is not None
+        assert b.severity is not None
+        assert abs(a.severity - b.severity) < tol[a.unit]

@@ -395,6 +395,7 @@ def _run_diagnose(faults: tuple[str, ...], profile: str, seed: int, con: Any) ->
         warnings.simplefilter("ignore", ExtrapolationWarning)
         runs = simulate_batch(scen, duration=duration)
         answers = diag.diagnose(engine_residuals(runs, diag.linked_, profile=prof))
+    dt = float(runs.t_s[1] - runs.t_s[0])
     rows = []
     for name, d in zip(("none", *faults), answers, strict=True):
         rows.append(
@@ -406,8 +407,9 @@ def _run_diagnose(faults: tuple[str, ...], profile: str, seed: int, con: Any) ->
                 "interval": None if d.interval is None else list(d.interval),
                 "unit": d.unit,
                 "extrapolation": d.extrapolation,
-                "alarm_s": None if d.alarm < 0 else d.alarm * 0.04,
-                "onset_s": None if d.onset < 0 else d.onset * 0.04,
+                "nearest": d.nearest,
+                "alarm_s": None if d.alarm < 0 else d.alarm * dt,
+                "onset_s": None if d.onset < 0 else d.onset * dt,
             }
         )
     from rich import box
@@ -421,7 +423,9 @@ def _run_diagnose(faults: tuple[str, ...], profile: str, seed: int, con: Any) ->
         if d.severity is not None and d.interval is not None:
             sev = f"{d.severity:.3g} [{d.interval[0]:.3g}, {d.interval[1]:.3g}] {d.unit}"
         alt = f" (or {', '.join(d.alternatives)})" if d.alternatives else ""
-        alarm = "-" if d.alarm < 0 else f"{d.alarm * 0.04:.2f}"
+        if d.label == "unknown" and d.nearest:
+            alt = f" (nearest {d.nearest}, extrapolated)"
+        alarm = "-" if d.alarm < 0 else f"{d.alarm * dt:.2f}"
         table.add_row(name, d.label + alt, sev, alarm)
     con.print(table)
     return {"profile": profile, "runs": rows}

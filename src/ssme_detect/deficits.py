@@ -143,6 +143,7 @@ def estimate_deficits(
     dy, u, r
         Residual ``(n, L, p)``, valve commands ``(n, L, m)`` and schedule ``(n, L, 2)``
         of the windows (e.g. from :class:`~ssme_detect.classify.windows.AlarmWindows`).
+        NaN in ``dy`` marks a dropout: it gets zero weight (its ``unexplained`` is NaN).
     noise_var
         Per-channel noise variance ``(p,)`` (the weights :math:`W`).
     smoothing
@@ -153,7 +154,7 @@ def estimate_deficits(
     smooth
         Samples of the moving average of the Pc and MR residual for the midpoint.
     """
-    res = _array("dy", dy, ndim=3)
+    res = _array("dy", dy, ndim=3, allow_nan=True)
     cmd = _array("u", u, ndim=3)
     sched = _array("r", r, ndim=3)
     n_win, n_s, p = res.shape
@@ -171,6 +172,8 @@ def estimate_deficits(
         raise ConfigError(f"smoothing must be finite and > 0; got {smoothing!r}")
     if n_s < 3:
         raise DataError(f"windows must hold at least 3 samples; got {n_s}")
+    if not present_any(res):
+        raise DataError("dy holds a window without any finite sample")
     if operating_point == "midpoint":
         if not isinstance(smooth, int) or smooth < 1:
             raise ConfigError(f"smooth must be an integer >= 1; got {describe(smooth)}")
@@ -183,17 +186,20 @@ def estimate_deficits(
     idx = np.arange(n_s - 2)
     d2[idx, idx], d2[idx, idx + 1], d2[idx, idx + 2] = 1.0, -2.0, 1.0
     penalty = lam * np.kron(d2.T @ d2, np.eye(m))
-    w = np.tile(1.0 / var, n_s)
+    present = np.isfinite(res)  # dropouts (NaN) get zero weight and stay NaN below
+    res0 = np.where(present, res, 0.0)
+    w_all = present.reshape(n_win, -1) * np.tile(1.0 / var, n_s)
     deficit = np.empty((n_win, n_s, m))
     unexplained = np.empty_like(res)
     for i0 in range(0, n_win, 64):  # in chunks: Phi is (L p) x (L m) per window
         phi = deficit_response(linked, sched[i0 : i0 + 64])
         for j, a in enumerate(phi):
-            y = res[i0 + j].reshape(-1)
-            wa = a * w[:, None]
+            y = res0[i0 + j].reshape(-1)
+            wa = a * w_all[i0 + j][:, None]
             x = np.linalg.solve(a.T @ wa + penalty, wa.T @ y)
             deficit[i0 + j] = x.reshape(n_s, m)
             unexplained[i0 + j] = (y - a @ x).reshape(n_s, p)
+    unexplained[~present] = np.nan
     return DeficitEstimate(deficit, cmd + deficit, unexplained)
 
 
@@ -208,7 +214,10 @@ def midpoint_schedule(
     """
     from scipy.ndimage import uniform_filter1d
 
-    off = uniform_filter1d(dy[:, :, :2], size=smooth, axis=1, mode="nearest")
+    head = dy[:, :, :2]
+    if not np.isfinite(head).all():  # dropouts: hold the last sample (then the next)
+        head = _fill_gaps(head)
+    off = uniform_filter1d(head, size=smooth, axis=1, mode="nearest")
     steps = np.array([0.5, 0.02])  # % RPL and MR: well inside the linked model's grid
     jac = np.empty((*r.shape[:2], 2, 2))
     for j, h in enumerate(steps):
@@ -254,13 +263,41 @@ def stuck_severity(
     return out
 
 
-def _array(name: str, value: object, *, ndim: int) -> np.ndarray:
+def present_any(dy: np.ndarray) -> bool:
+    """Whether every window of ``dy (n, L, p)`` holds at least one finite sample."""
+    return bool(np.isfinite(dy).any(axis=(1, 2)).all())
+
+
+def _fill_gaps(a: np.ndarray) -> np.ndarray:
+    """``a (n, L, c)`` with NaNs replaced by the last finite value along L (else the next)."""
+    out = a.copy()
+    for i in range(out.shape[0]):
+        for c in range(out.shape[2]):
+            col = out[i, :, c]
+            ok = np.isfinite(col)
+            if not ok.any():
+                out[i, :, c] = 0.0
+                continue
+            idx = np.maximum.accumulate(np.where(ok, np.arange(col.size), 0))
+            filled = col[idx]
+            filled[: int(np.argmax(ok))] = col[int(np.argmax(ok))]
+            out[i, :, c] = filled
+    return out
+
+
+def _array(name: str, value: object, *, ndim: int, allow_nan: bool = False) -> np.ndarray:
     try:
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise DataError(f"{name} must be a numeric array; got {describe(value)}") from None
     if a.ndim != ndim:
         raise DataError(f"{name} must have {ndim} dimensions; got {describe(value)}")
-    if not np.all(np.isfinite(a)):
-        raise DataError(f"{name} must be finite (no NaN or inf)")
+    bad = np.isinf(a).any() if allow_nan else not np.all(np.isfinite(a))
+    if bad:
+        what = (
+            "must not hold inf (NaN marks a dropout)"
+            if allow_nan
+            else "must be finite (no NaN or inf)"
+        )
+        raise DataError(f"{name} {what}")
     return a

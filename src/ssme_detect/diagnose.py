@@ -14,8 +14,8 @@ seed:
 
 Runs whose fault never shows within the run (a stuck angle the profile never commands
 past, an alarm too late for a whole window) carry no window and are left out: they are
-latent, not misdiagnosed. The magnitude of a frozen valve is the position it holds,
-the command at its onset.
+latent, not misdiagnosed. The magnitude of a frozen valve is the position it holds
+(its true position at the onset).
 
 :class:`CaseEvidence` keeps the simulated evidence so that a second diagnoser (e.g.
 one with a mode withheld, :meth:`CaseEvidence.without`) is fitted without simulating
@@ -65,11 +65,15 @@ class DiagnoserSettings:
         for name in ("n_train", "n_calibration", "n_nominal", "seed"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < (0 if name == "seed" else 1):
-                raise ConfigError(f"{name} must be a positive integer; got {describe(v)}")
-        if not self.duration > 10.0:
+                what = "an integer >= 0" if name == "seed" else "a positive integer"
+                raise ConfigError(f"{name} must be {what}; got {describe(v)}")
+        if not self.duration >= 14.0:
             raise ConfigError(
-                f"duration must exceed 10 s (onset + 8 s window); got {self.duration!r}"
+                "duration must be at least 14 s (onsets up to 4 s, detection, and the 8 s "
+                f"window); got {self.duration!r}"
             )
+        if "seed" in self.diagnoser:
+            raise ConfigError("diagnoser must not hold 'seed': the settings' seed is used")
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,8 +108,9 @@ def case_evidence(
     noise: str = "default",
 ) -> CaseEvidence:
     """Simulate ``cases`` and gather the evidence of their windows."""
-    _, res = simulate_cases(cases, linked, duration=duration, noise=noise)
+    runs, res = simulate_cases(cases, linked, duration=duration, noise=noise)
     ev = gather_evidence(res, front_end, linked)
+    positions = runs.select(["opov_pos_deg", "fpov_pos_deg"], truth=True)
     labels, mags = [], []
     dt = float(res.t_s[1] - res.t_s[0])
     for i in ev.records:
@@ -113,7 +118,7 @@ def case_evidence(
         mag = c.magnitude
         if c.label.endswith("-frozen"):
             v = _VALVES.index(c.label.split("-")[0])
-            mag = float(res.u[i, min(round(c.onset_s / dt), res.u.shape[1] - 1), v])
+            mag = float(positions[i, min(round(c.onset_s / dt), res.u.shape[1] - 1), v])
         labels.append(c.label)
         mags.append(mag)
     return CaseEvidence(tuple(cases), ev, tuple(labels), np.asarray(mags, dtype=np.float64))

@@ -142,8 +142,9 @@ def _grid(diag: Any, ev: CaseEvidence, n_runs: int) -> dict[str, Any]:
     part = [r.component == component_of(lab) for r, lab in zip(rows, ev.labels, strict=True)]
     err, hit = [], []
     for k, r in enumerate(rows):
-        comp = r.component if r.component in ("opov", "fpov") else component_of(ev.labels[k])
-        mean, lo, hi = diag.severity_of(ev.evidence.take(np.array([k])), f"{comp}-stuck")
+        if r.component not in ("opov", "fpov"):
+            continue  # no valve named: no severity level to ask (a miss in part_accuracy)
+        mean, lo, hi = diag.severity_of(ev.evidence.take(np.array([k])), f"{r.component}-stuck")
         err.append(abs(mean[0] - ev.magnitudes[k]))
         hit.append(lo[0] <= ev.magnitudes[k] <= hi[0])
     return {
@@ -153,8 +154,9 @@ def _grid(diag: Any, ev: CaseEvidence, n_runs: int) -> dict[str, Any]:
         "mode_accuracy": float(
             np.mean([r.label == lab for r, lab in zip(rows, ev.labels, strict=True)])
         ),
-        "severity_mae_deg": float(np.mean(err)),
-        "interval_coverage": float(np.mean(hit)),
+        "severity_mae_deg": float(np.mean(err)) if err else None,
+        "interval_coverage": float(np.mean(hit)) if hit else None,
+        "severity_windows": len(err),
         "labels": dict(collections.Counter(r.label for r in rows)),
     }
 

@@ -14,8 +14,8 @@ from ssme_detect.errors import ConfigError, DataError
 
 
 def test_conformal_quantile_is_the_finite_sample_order_statistic() -> None:
-    s = np.arange(1.0, 20.0)  # 19 scores: ceil(20 * 0.9) = 18th smallest
-    assert conformal_quantile(s, 0.1) == 18.0
+    s = np.arange(1.0, 21.0)  # 20 scores: the ceil(21 * 0.9) = 19th smallest, where
+    assert conformal_quantile(s, 0.1) == 19.0  # forgetting the +1 would give the 18th
     with pytest.raises(DataError, match="at least 9 finite values"):
         conformal_quantile(np.arange(8.0), 0.1)
     with pytest.raises(ConfigError, match="alpha must be in"):
@@ -26,7 +26,7 @@ def test_conformal_quantile_covers_new_scores_at_least_at_its_level() -> None:
     # P(s_new <= q) is Beta-distributed with mean k/(n+1) >= 1 - alpha; averaged over
     # 4000 calibration draws its se is about sqrt(alpha(1-alpha)/n)/sqrt(4000)
     rng = np.random.default_rng(0)
-    n, alpha, reps = 39, 0.1, 4000
+    n, alpha, reps = 40, 0.1, 4000  # k = 37: 0.902; without the +1 it would be 36: 0.878
     q = np.array([conformal_quantile(rng.exponential(size=n), alpha) for _ in range(reps)])
     cover = 1.0 - np.exp(-q)  # exact P(s_new <= q) for exponential scores
     k = math.ceil((n + 1) * (1 - alpha))
@@ -68,8 +68,8 @@ def test_ensemble_interval_covers_and_the_estimate_is_not_clamped() -> None:
     xt, yt, bt = draw(2000)
     mean, lo, hi = ens.interval(xt, bt)
     cover = np.mean((lo <= yt) & (yt <= hi))
-    se = np.sqrt(0.09 / 2000) + np.sqrt(0.09 / 200)  # test draw + calibration draw
-    assert cover == pytest.approx(0.9, abs=3 * se + 1 / 201)
+    se = np.sqrt(0.09 / 2000 + 0.09 / 200)  # test draw and calibration draw, independent
+    assert 0.9 - 3 * se <= cover <= 0.9 + 1 / 201 + 3 * se
     assert np.mean(np.abs(mean - yt)) < 0.5  # the correction learned the slope
     big = np.array([[6.0, 0.0, 0.0]])  # far outside the training inputs
     assert ens.predict(big, np.array([9.0]))[0][0] > y.max()  # no clamp to the range

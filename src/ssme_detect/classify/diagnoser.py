@@ -21,9 +21,9 @@ mode it was trained on, in operation (any onset, any profile):
    command rose looks exactly like one stuck at that angle, and the diagnosis says so.
 4. **Severity** -- the mode's :class:`~ssme_detect.classify.ensemble.SeverityEnsemble`
    (model-based base estimate plus learned correction) with its conformal interval.
-   An estimate outside the magnitudes the mode was trained on is flagged
-   ``extrapolation`` and never clamped. For a frozen valve the "severity" is the
-   position it holds [deg].
+   An estimate outside the magnitudes the mode was trained on (their sizes, for a
+   signed magnitude such as a bias) is flagged ``extrapolation`` and never clamped.
+   For a frozen valve the "severity" is the position it holds [deg].
 """
 
 from __future__ import annotations
@@ -38,7 +38,6 @@ from ..ident.linked import LinkedModel
 from ..pipeline import EngineResiduals
 from .ensemble import SeverityEnsemble
 from .evidence import Evidence, base_estimate, component_of, gather_evidence
-from .networks import FeedForward
 from .openset import MahalanobisGate
 from .training import train_network
 from .windows import AlarmWindows
@@ -72,6 +71,11 @@ class Diagnosis:
     distance
         The gate's distance :math:`D(z)` to the nearest trained mode (NaN without a
         window).
+    nearest
+        The mode network's choice, also for an "unknown" window (None without a
+        window). An "unknown" window still gets that mode's severity, flagged
+        ``extrapolation`` (it lies outside everything trained, so its interval carries
+        no guarantee): a stuck angle beyond the training range is typically unknown.
     """
 
     label: str
@@ -85,6 +89,7 @@ class Diagnosis:
     alarm: int
     onset: int
     distance: float
+    nearest: str | None = None
 
 
 class FaultDiagnoser:
@@ -157,6 +162,16 @@ class FaultDiagnoser:
         unseen = sorted(set(yc) - set(modes))
         if unseen:
             raise DataError(f"cal_labels hold modes absent from labels: {unseen}")
+        need = int(np.ceil((1.0 - self.interval_alpha) / self.interval_alpha))
+        for mode in modes:
+            n_cal = sum(lab == mode for lab in yc)
+            has_mag = bool(np.isfinite(mag[[lab == mode for lab in y]]).any())
+            if has_mag and n_cal < need:
+                raise DataError(
+                    f"cal_labels hold {n_cal} windows of {mode!r}; its "
+                    f"{1 - self.interval_alpha:.0%} interval needs at least {need} (draw more "
+                    "calibration runs)"
+                )
         self.modes_ = modes
         self.front_end_ = front_end
         self.linked_ = linked
@@ -182,6 +197,7 @@ class FaultDiagnoser:
         self.gate_ = MahalanobisGate(self.gate_alpha).fit(z, k, zc, kc)
         self.ensembles_: dict[str, SeverityEnsemble] = {}
         self.ranges_: dict[str, tuple[float, float]] = {}
+        self.signed_: set[str] = set()
         for j, mode in enumerate(modes):
             sel, selc = k == j, kc == j
             if not np.isfinite(mag[sel]).any():
@@ -193,7 +209,11 @@ class FaultDiagnoser:
             self.ensembles_[mode] = SeverityEnsemble(
                 n_members=self.n_members, alpha=self.interval_alpha, seed=self.seed + 1 + j
             ).fit(z[sel], mag[sel], base, zc[selc], magc[selc], base_c)
-            self.ranges_[mode] = (float(mag[sel].min()), float(mag[sel].max()))
+            m = mag[sel]
+            if m.min() < 0.0 < m.max():  # a signed magnitude: its size has the range
+                m = np.abs(m)
+                self.signed_.add(mode)
+            self.ranges_[mode] = (float(m.min()), float(m.max()))
         return self
 
     # -- answers ---------------------------------------------------------------------
@@ -233,12 +253,13 @@ class FaultDiagnoser:
                 )  # fmt: skip
                 label = top if known[row] else "unknown"
                 s = lohi = None
-                extra = False
-                if label in sev:
-                    mean, lo, hi = (float(v[row]) for v in sev[label])
+                extra = label == "unknown"
+                if top in sev:
+                    mean, lo, hi = (float(v[row]) for v in sev[top])
                     s, lohi = mean, (lo, hi)
-                    r0, r1 = self.ranges_[label]
-                    extra = not r0 <= mean <= r1
+                    r0, r1 = self.ranges_[top]
+                    size = abs(mean) if top in self.signed_ else mean
+                    extra = extra or not r0 <= size <= r1
                 out[i] = Diagnosis(
                     label,
                     component_of(label) if label != "unknown" else None,
@@ -246,11 +267,12 @@ class FaultDiagnoser:
                     alts,
                     s,
                     lohi,
-                    self.units_.get(label, ""),
+                    self.units_.get(top, ""),
                     extra,
                     int(sel.alarm[i]),
                     int(sel.onset[i]),
                     float(dist[row]),
+                    top,
                 )
         return [d for d in out if d is not None]
 
@@ -271,12 +293,6 @@ class FaultDiagnoser:
         return self.ensembles_[mode].interval(self._z(ev.features), base_estimate(mode, ev))
 
     # -- helpers ---------------------------------------------------------------------
-    @property
-    def network(self) -> FeedForward:
-        """The mode network."""
-        self._check_fitted()
-        return self.network_
-
     def _z(self, x: np.ndarray) -> np.ndarray:
         out: np.ndarray = np.arcsinh((x - self.feature_mean_) / self.feature_sd_)
         return out

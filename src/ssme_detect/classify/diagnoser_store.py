@@ -10,6 +10,7 @@ diagnoser inverts, as ``<name>.linked.json`` / ``.npz``
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -86,11 +87,23 @@ def save_diagnoser(diag: FaultDiagnoser, path: str | Path) -> tuple[Path, Path, 
             "delay": fe.delay,
         },
         "ensembles": ensembles,
+        "signed": sorted(diag.signed_),
         "linked": p.with_suffix(".linked.json").name,
     }
-    linked_json, _ = diag.linked_.save(p.with_suffix(".linked.json"))
+    linked_json, linked_npz = diag.linked_.save(p.with_suffix(".linked.json"))
+    doc["linked_sha256"] = _sha256(linked_json, linked_npz)
     json_path, tensors_path = write_bundle(p, SCHEMA, doc, t)
     return json_path, tensors_path, linked_json
+
+
+def _sha256(*paths: Path) -> str:
+    h = hashlib.sha256()
+    for q in paths:
+        try:
+            h.update(q.read_bytes())
+        except FileNotFoundError:
+            raise DataError(f"file {str(q)!r} of the saved diagnoser is missing") from None
+    return h.hexdigest()
 
 
 def load_diagnoser(path: str | Path) -> FaultDiagnoser:
@@ -102,7 +115,13 @@ def load_diagnoser(path: str | Path) -> FaultDiagnoser:
         diag = FaultDiagnoser(**doc["params"])
         diag.modes_ = tuple(doc["modes"])
         diag.units_ = dict(doc["units"])
-        diag.linked_ = LinkedModel.load(p.parent / str(doc["linked"]))
+        lp = p.parent / str(doc["linked"])
+        if _sha256(lp, lp.with_suffix(".npz")) != doc["linked_sha256"]:
+            raise DataError(
+                f"linked model {str(lp)!r} does not match the SHA-256 recorded in {str(p)!r}: "
+                "it was changed or belongs to another diagnoser"
+            )
+        diag.linked_ = LinkedModel.load(lp)
         fe = doc["front_end"]
         diag.front_end_ = AlarmWindows(
             arr["front_cov"], float(fe["threshold"]), glr_window=int(fe["glr_window"]),
@@ -129,6 +148,7 @@ def load_diagnoser(path: str | Path) -> FaultDiagnoser:
             ]
             diag.ensembles_[mode] = ens
             diag.ranges_[mode] = (float(e["range"][0]), float(e["range"][1]))
+        diag.signed_ = set(doc["signed"])
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         raise DataError(f"model file {str(p)!r} does not describe a diagnoser: {exc}") from None
     return diag

@@ -14,10 +14,11 @@ training windows and from its own seed, so that
 The spread alone is no interval (it ignores the noise and the model's error), so it is
 calibrated by split conformal prediction (:mod:`~ssme_detect.classify.conformal`) on
 windows the members never saw: with scores :math:`|y - \hat y| / (\hat\sigma +
-\sigma_0)` (:math:`\sigma_0` the median calibration spread, which keeps a confident
-ensemble's interval from collapsing) and their quantile :math:`\hat q`, the interval
+\sigma_0)` (:math:`\sigma_0` the median spread over the training windows, which keeps
+a confident ensemble's interval from collapsing) and their quantile :math:`\hat q`, the interval
 :math:`\hat y \pm \hat q (\hat\sigma + \sigma_0)` covers the truth with probability at
-least :math:`1 - \alpha` for windows drawn like the calibration windows.
+least :math:`1 - \alpha` for windows drawn like the calibration windows (of the true
+mode: applied to a misdiagnosed window the interval carries no guarantee).
 """
 
 from __future__ import annotations
@@ -49,6 +50,8 @@ class SeverityEnsemble:
             raise ConfigError(
                 f"n_members must be an integer >= 2 (the spread needs two); got {n_members!r}"
             )
+        if not 0.0 < float(alpha) < 1.0:
+            raise ConfigError(f"alpha must be in (0, 1); got {alpha!r}")
         self.n_members = n_members
         self.hidden = hidden
         self.epochs = epochs
@@ -86,9 +89,16 @@ class SeverityEnsemble:
                 output="linear",
             )
             self.members_.append(net)
-        mean, sd = self.predict(x_cal, base_cal)
-        self.spread_floor_ = float(np.median(sd)) or 1e-12
-        score = np.abs(np.asarray(y_cal, dtype=np.float64) - mean) / (sd + self.spread_floor_)
+        xc, yc, bc = _rows(x_cal, y_cal, base_cal)
+        if xc.shape[1] != xs.shape[1]:
+            raise DataError(
+                f"x_cal must have the {xs.shape[1]} columns of x; got {describe(x_cal)}"
+            )
+        # sigma_0 from the training windows only, so the calibration scores stay
+        # exchangeable with a new window's
+        self.spread_floor_ = float(np.median(self.predict(xs, bs)[1])) or 1e-12
+        mean, sd = self.predict(xc, bc)
+        score = np.abs(yc - mean) / (sd + self.spread_floor_)
         self.quantile_ = conformal_quantile(score, self.alpha)
         return self
 

@@ -88,7 +88,8 @@ def gather_evidence(res: EngineResiduals, front_end: AlarmWindows, linked: Linke
         est = DeficitEstimate(empty, empty, np.zeros((0, front_end.length, sd.size)))
         return Evidence(sel, idx, np.zeros((0, len(FEATURE_NAMES))), est, sd)
     est = estimate_deficits(linked, dy, u, r, sd**2)
-    feats = window_features(est, u, sd, lead=front_end.lead)
+    dt = float(res.t_s[1] - res.t_s[0]) if res.t_s.size > 1 else linked.dt
+    feats = window_features(est, u, sd, lead=front_end.lead, dt=dt)
     return Evidence(sel, idx, feats, est, sd)
 
 

@@ -126,8 +126,11 @@ def window_features(
     un = est.unexplained[:, post] / sd
     for ch in range(un.shape[2]):
         uc = un[:, :, ch]
-        slope = np.linalg.lstsq(design, uc.T, rcond=None)[0][1]
-        cols += [_rms(uc), uc.mean(axis=1), slope]
+        gaps = ~np.isfinite(uc)  # dropouts: left out of the mean, flat in the slope
+        mean = np.nanmean(np.where(gaps.all(axis=1, keepdims=True), 0.0, uc), axis=1)
+        flat = np.where(gaps, mean[:, None], uc)
+        slope = np.linalg.lstsq(design, flat.T, rcond=None)[0][1]
+        cols += [_rms(flat), mean, slope]
     return np.stack(cols, axis=1)
 
 

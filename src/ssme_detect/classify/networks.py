@@ -138,7 +138,10 @@ class FeedForward(torch.nn.Module):
     def propagate(self, z: torch.Tensor) -> torch.Tensor:
         r"""Output activations of standardised inputs ``z`` ``(n, n_inputs)``.
 
-        .. math::  y = \operatorname{sig}(W_2\, \operatorname{sig}(W_1 z + b_1) + b_2)
+        .. math::  y = g(W_2\, \operatorname{sig}(W_1 z + b_1) + b_2)
+
+        with :math:`g` the sigmoid (the paper's), the identity (``"linear"``) or the
+        softmax (``"softmax"``).
         """
         y = self.pre_output(z)
         if self.output == "sigmoid":

@@ -57,13 +57,18 @@ class MahalanobisGate:
         classes = np.unique(yy)
         if zz.ndim != 2 or yy.shape != (zz.shape[0],):
             raise DataError(f"z must be (n, F) with one label each; got {describe(z)}")
+        zc = np.asarray(z_cal, dtype=np.float64)
+        if zc.ndim != 2 or zc.shape[1] != zz.shape[1] or np.shape(y_cal) != (zc.shape[0],):
+            raise DataError(
+                f"z_cal must be (n, {zz.shape[1]}) with one label each; got {describe(z_cal)}"
+            )
         if not set(np.unique(y_cal)) <= set(classes):
             raise DataError("y_cal holds classes that y does not: the gate has no mean for them")
         self.classes_ = classes
         self.means_ = np.stack([zz[yy == k].mean(axis=0) for k in classes])
         centred = zz - self.means_[np.searchsorted(classes, yy)]
         self.precision_ = LedoitWolf(assume_centered=True).fit(centred).precision_
-        self.threshold_ = conformal_quantile(self.distance(z_cal), self.alpha)
+        self.threshold_ = conformal_quantile(self.distance(zc), self.alpha)
         return self
 
     def distances(self, z: np.ndarray) -> np.ndarray:

@@ -11,9 +11,12 @@ by the detector. :class:`AlarmWindows` does this in three steps on the residual
 2. **Onset.** The GLR's maximum-likelihood onset :math:`\hat n_0` from the window that
    ends ``delay`` samples after the alarm (:meth:`~ssme_detect.detect.GLR.estimate`;
    estimating later than the alarm avoids the at-alarm selection bias).
-3. **Window.** The ``length`` samples from :math:`\hat n_0 - \text{lead}`: a little of
-   the fault-free residual, then the fault's transient, aligned across runs whatever
-   the fault's onset was.
+3. **Window.** The ``length`` samples from :math:`\hat n_0 - \text{lead}` (from 0 if
+   that is before the record): a little of the fault-free residual, then the fault's
+   transient, aligned across runs whatever the fault's onset time was. The onset is
+   searched within the GLR window, so it lies at most ``glr_window - 1 - delay``
+   samples before the alarm: for a slow fault (a drift, a small leak) the window starts
+   near the alarm rather than at the true onset, the same way in training and in use.
 
 The threshold :math:`h` is set on fault-free records (:meth:`AlarmWindows.calibrate`):
 the empirical :math:`(1 - \alpha)` quantile of the per-record maximum of the statistic,
@@ -179,6 +182,12 @@ class AlarmWindows:
                 f"got {describe(records)}"
             )
         idx = np.flatnonzero(selection.complete)
+        if idx.size and int(selection.start[idx].max()) + self.length > x.shape[1]:
+            raise DataError(
+                f"records hold {x.shape[1]} samples, fewer than the selection's windows need "
+                f"({int(selection.start[idx].max()) + self.length}): pass the records the "
+                "selection was made on"
+            )
         out = np.empty((idx.size, self.length, x.shape[2]))
         for k, i in enumerate(idx):
             s = int(selection.start[i])
