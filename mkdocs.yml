@@ -44,4 +44,5 @@ nav:
       - Identification and residuals: api/ident.md
       - Detectors: api/detect.md
       - Classifier: api/classify.md
+      - Benchmark: api/bench.md
       - Data and files: api/data.md
