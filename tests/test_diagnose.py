@@ -68,6 +68,13 @@ def test_stuck_valves_at_unseen_angles_on_two_other_profiles(trained, linked_mod
         truth = [component_of(lab) for lab in ev.labels]
         accuracy = np.mean([a == b for a, b in zip(comp, truth, strict=True)])
         assert accuracy >= 0.98, collections.Counter(a.label for a in answers)
+        # a stuck valve whose command only rose past its angle is, to any observer, also
+        # a valve frozen there: the answer names both (the mode or its alternatives)
+        in_set = [
+            answers[int(i)].label == lab or lab in answers[int(i)].alternatives
+            for i, lab in zip(ev.evidence.records, ev.labels, strict=True)
+        ]
+        assert np.mean(in_set) >= 0.85  # measured 0.95-0.975; binomial se ~0.03 on 40
         # the severity level of the diagnosed valve (the paper's structure)
         err = []
         for row, (c, mag) in enumerate(zip(comp, ev.magnitudes, strict=True)):

@@ -462,28 +462,31 @@ def _diagnosis_table(result: dict[str, Any], con: Any) -> None:
     from rich.table import Table
 
     table = Table(title="diagnosis level on fresh faults", box=box.SIMPLE, pad_edge=False)
-    for col in ("test", "windows", "part acc.", "mode acc.", "severity MAE", "90% coverage"):
+    for col in ("test", "windows", "part acc.", "mode acc.", "mode or alt.", "severity MAE",
+                "90% coverage"):  # fmt: skip
         table.add_column(col)
     for g in result["grid"]:
         table.add_row(
             f"stuck grid, {g['profile']}", str(g["windows"]), f"{g['part_accuracy']:.3f}",
-            f"{g['mode_accuracy']:.3f}", f"{g['severity_mae_deg']:.3f} deg",
+            f"{g['mode_accuracy']:.3f}", f"{g['set_accuracy']:.3f}",
+            f"{g['severity_mae_deg']:.3f} deg",
             f"{g['interval_coverage']:.3f}",
         )  # fmt: skip
     r = result["random"]
     table.add_row(
         "all modes, random profiles", str(r["windows"]), f"{r['part_accuracy']:.3f}",
-        f"{r['exact_accuracy']:.3f}", "per mode (JSON)", f"{r['interval_coverage']:.3f}",
+        f"{r['exact_accuracy']:.3f}", f"{r['set_accuracy']:.3f}", "per mode (JSON)",
+        f"{r['interval_coverage']:.3f}",
     )  # fmt: skip
     b = result["baseline"]
     table.add_row(
         "paper-style sigmoid outputs", str(r["windows"]),
         f"{b['sigmoid_output_part_accuracy']:.3f}", f"{b['sigmoid_output_exact_accuracy']:.3f}",
-        "-", "-",
+        "-", "-", "-",
     )  # fmt: skip
     table.add_row(
         "baseline: sklearn MLP", str(r["windows"]), f"{b['part_accuracy']:.3f}",
-        f"{b['exact_accuracy']:.3f}", "-", "-",
+        f"{b['exact_accuracy']:.3f}", "-", "-", "-",
     )  # fmt: skip
     con.print(table)
     w, n = result["withheld"], result["none"]

@@ -7,8 +7,8 @@ r"""How well the diagnosis level does, measured: ``ssme-detect diagnosis --json 
   extremes, on each of the two :func:`~ssme_detect.scenarios.corner_sweeps` (neither
   the paper's profile nor a random one), onsets uniform in 1-3 s, default sensor noise,
   ``n_grid`` runs per valve: the accuracy of the part named (the valve), of the exact
-  mode, the mean absolute error of the diagnosed valve's stuck angle and the coverage
-  of its 90 % interval;
+  mode and of the mode-or-alternatives, the mean absolute error of the diagnosed
+  valve's stuck angle and the coverage of its 90 % interval;
 * ``random`` -- ``n_test`` runs per mode on random profiles: exact, set (the mode or
   one of its reported alternatives) and part accuracy; per-mode severity error and the
   coverage of the intervals of the true mode;
@@ -151,8 +151,9 @@ def _grid(diag: Any, ev: CaseEvidence, n_runs: int) -> dict[str, Any]:
         "runs": n_runs,
         "windows": len(rows),
         "part_accuracy": float(np.mean(part)),
-        "mode_accuracy": float(
-            np.mean([r.label == lab for r, lab in zip(rows, ev.labels, strict=True)])
+        "mode_accuracy": _rate(r.label == lab for r, lab in zip(rows, ev.labels, strict=True)),
+        "set_accuracy": _rate(
+            r.label == lab or lab in r.alternatives for r, lab in zip(rows, ev.labels, strict=True)
         ),
         "severity_mae_deg": float(np.mean(err)) if err else None,
         "interval_coverage": float(np.mean(hit)) if hit else None,

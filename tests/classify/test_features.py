@@ -75,3 +75,21 @@ def test_features_reject_mismatched_commands() -> None:
         window_features(est, u[:, :100], SD, lead=LEAD)
     with pytest.raises(DataError, match="leave fewer than 5"):
         window_features(est, u, SD, lead=195)
+
+
+def test_stuck_and_frozen_are_told_apart_only_when_the_command_dips() -> None:
+    from ssme_detect.classify.evidence import stuck_or_frozen
+
+    t = np.arange(L) * DT
+    u = np.empty((2, L, 2))
+    u[:, :, 1] = 57.0
+    u[0, :, 0] = 48.0 + 3.0 * t / t[-1]  # rises through 48.5 and on: never back below
+    u[1, :, 0] = 49.0 + 2.0 * np.sin(t)  # binds, then dips to 47 and back
+    pos = u.copy()
+    pos[:, :, 0] = np.minimum(u[:, :, 0], 48.5)  # stuck at 48.5 in both
+    est = DeficitEstimate(pos - u, pos, np.zeros((2, L, 4)))
+    twins = stuck_or_frozen(_evidence(est, u), 0)
+    # rising command: a valve frozen at 48.5 when it got there would sit exactly where
+    # this stuck one does; dipping command: the stuck valve followed it down after
+    # binding, a frozen one would not have
+    assert twins.tolist() == [True, False]

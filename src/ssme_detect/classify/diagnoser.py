@@ -17,8 +17,10 @@ mode it was trained on, in operation (any onset, any profile):
    :math:`\arg\max_k a_k`, unless the Mahalanobis gate
    (:class:`~ssme_detect.classify.openset.MahalanobisGate`) finds :math:`z` far from
    every trained mode: then it is "unknown". Modes whose activation is at least half
-   the winner's are reported as ``alternatives``: a valve that froze just before its
-   command rose looks exactly like one stuck at that angle, and the diagnosis says so.
+   the winner's are reported as ``alternatives``, and so is the stuck (frozen) twin of
+   a frozen (stuck) valve whenever the command never went below the held position in
+   the window (:func:`~ssme_detect.classify.evidence.stuck_or_frozen`): then the two
+   leave exactly the same trace, and the diagnosis says so.
 4. **Severity** -- the mode's :class:`~ssme_detect.classify.ensemble.SeverityEnsemble`
    (model-based base estimate plus learned correction) with its conformal interval.
    An estimate outside the magnitudes the mode was trained on (their sizes, for a
@@ -37,7 +39,7 @@ from ..errors import ConfigError, DataError, describe
 from ..ident.linked import LinkedModel
 from ..pipeline import EngineResiduals
 from .ensemble import SeverityEnsemble
-from .evidence import Evidence, base_estimate, component_of, gather_evidence
+from .evidence import Evidence, base_estimate, component_of, gather_evidence, stuck_or_frozen
 from .openset import MahalanobisGate
 from .training import train_network
 from .windows import AlarmWindows
@@ -244,6 +246,7 @@ class FaultDiagnoser:
             dist = self.gate_.distance(z)
             win = act.argmax(axis=1)
             sev = {m: e.interval(z, base_estimate(m, ev)) for m, e in self.ensembles_.items()}
+            twins = {v: stuck_or_frozen(ev, k) for k, v in enumerate(("opov", "fpov"))}
             for row, i in enumerate(ev.records):
                 a = {m: float(act[row, j]) for j, m in enumerate(self.modes_)}
                 top = self.modes_[int(win[row])]
@@ -251,6 +254,9 @@ class FaultDiagnoser:
                     m for j, m in enumerate(self.modes_)
                     if m != top and act[row, j] >= 0.5 * act[row, win[row]]
                 )  # fmt: skip
+                twin = _twin(top)
+                if twin in self.modes_ and twin not in alts and twins[top[:4]][row]:
+                    alts = (*alts, twin)  # observationally the same (stuck_or_frozen)
                 label = top if known[row] else "unknown"
                 s = lohi = None
                 extra = label == "unknown"
@@ -300,6 +306,16 @@ class FaultDiagnoser:
     def _check_fitted(self) -> None:
         if not hasattr(self, "network_"):
             raise ConfigError("this FaultDiagnoser is not fitted yet: call fit first")
+
+
+def _twin(mode: str) -> str | None:
+    """The stuck mode of a frozen valve and the frozen mode of a stuck one, else None."""
+    for v in ("opov", "fpov"):
+        if mode == f"{v}-stuck":
+            return f"{v}-frozen"
+        if mode == f"{v}-frozen":
+            return f"{v}-stuck"
+    return None
 
 
 def _aligned(

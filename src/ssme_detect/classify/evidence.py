@@ -32,7 +32,14 @@ from ..pipeline import EngineResiduals
 from .features import BOUND_DEG, FEATURE_NAMES, window_features
 from .windows import AlarmWindows, WindowSelection
 
-__all__ = ["CHANNELS", "Evidence", "base_estimate", "component_of", "gather_evidence"]
+__all__ = [
+    "CHANNELS",
+    "Evidence",
+    "base_estimate",
+    "component_of",
+    "gather_evidence",
+    "stuck_or_frozen",
+]
 
 #: Residual channels as named in sensor-fault labels, in the order of the residual.
 CHANNELS = PAPER_OUTPUTS
@@ -135,4 +142,28 @@ def _held_position(est: DeficitEstimate, v: int) -> np.ndarray:
     ok = off.sum(axis=1) >= 5
     if ok.any():
         out[ok] = np.nanmedian(np.where(off[ok], pos[ok], np.nan), axis=1)
+    return out
+
+
+def stuck_or_frozen(ev: Evidence, valve: int, *, tail: int = 10) -> np.ndarray:
+    r"""Windows where "stuck at :math:`s`" and "frozen at :math:`s`" explain alike.
+
+    A stuck valve follows its command below :math:`s`; a frozen one does not. Before
+    the valve is first bound (:math:`\hat d \le -0.3` deg) the two agree anyway (a
+    valve frozen at the moment it reached :math:`s`), so they are told apart only if,
+    after that, the command goes below the held position :math:`s` (:func:`base_estimate`
+    of ``"<valve>-frozen"``). Where it never does (by more than the bound tolerance; the
+    last ``tail`` samples, which barely reach the residual, left out), they predict the
+    same positions and no classifier can choose between them. A valve never bound is
+    no stuck valve: False.
+    """
+    d = ev.deficits
+    n_s = d.deficit.shape[1] - tail
+    bound = d.deficit[:, :n_s, valve] <= -BOUND_DEG
+    first = np.where(bound.any(axis=1), bound.argmax(axis=1), n_s)
+    cmd = d.position[:, :n_s, valve] - d.deficit[:, :n_s, valve]
+    held = _held_position(d, valve)
+    after = np.arange(n_s)[None, :] >= first[:, None]
+    gap = np.where(after, cmd - held[:, None], np.inf)
+    out: np.ndarray = bound.any(axis=1) & (gap.min(axis=1) > -BOUND_DEG)
     return out
