@@ -157,10 +157,18 @@ def save_json_arrays(
     return p, arrays_path
 
 
-def load_json_arrays(path: str | Path, schema: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Read what :func:`save_json_arrays` wrote; raise DataError on anything amiss."""
+def read_hashed_pair(
+    path: str | Path, schema: str, entry: str
+) -> tuple[dict[str, Any], bytes, Path]:
+    """A JSON document of ``schema`` and the file beside it that it names and hashes.
+
+    The document holds ``entry`` (the side file's name) and ``<entry>_sha256``; the
+    side file's bytes are returned only if they match. Raises DataError for a missing
+    or malformed document, a missing side file, or a hash mismatch (a changed file, or
+    one that belongs to another model). Shared by every model format of the package
+    (:func:`load_json_arrays`, the classifiers' safetensors bundles).
+    """
     import hashlib
-    import io
 
     from .errors import DataError
 
@@ -175,18 +183,29 @@ def load_json_arrays(path: str | Path, schema: str) -> tuple[dict[str, Any], dic
         got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
         raise DataError(f"model file {str(p)!r} must have schema {schema!r}; got {got!r}")
     try:
-        arrays_path = p.parent / str(doc["arrays"])
-        blob = arrays_path.read_bytes()
-        expected = str(doc["arrays_sha256"])
-    except FileNotFoundError as exc:
-        raise DataError(f"arrays file of {str(p)!r} is missing: {exc.filename}") from None
+        side = p.parent / str(doc[entry])
+        expected = str(doc[f"{entry}_sha256"])
     except KeyError as exc:
         raise DataError(f"model file {str(p)!r} lacks the key {exc}") from None
+    try:
+        blob = side.read_bytes()
+    except FileNotFoundError:
+        raise DataError(f"{entry} file of {str(p)!r} is missing: {str(side)!r}") from None
     if hashlib.sha256(blob).hexdigest() != expected:
         raise DataError(
-            f"arrays file {str(arrays_path)!r} does not match the SHA-256 recorded in "
+            f"{entry} file {str(side)!r} does not match the SHA-256 recorded in "
             f"{str(p)!r}: it was changed or belongs to another model"
         )
+    return doc, blob, side
+
+
+def load_json_arrays(path: str | Path, schema: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Read what :func:`save_json_arrays` wrote; raise DataError on anything amiss."""
+    import io
+
+    from .errors import DataError
+
+    doc, blob, arrays_path = read_hashed_pair(path, schema, "arrays")
     try:
         with np.load(io.BytesIO(blob), allow_pickle=False) as z:
             arrays = {k: np.asarray(z[k]) for k in z.files}

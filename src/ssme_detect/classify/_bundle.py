@@ -10,7 +10,6 @@ foreign tensors file is refused with a :class:`~ssme_detect.errors.DataError`.
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ import torch
 
 from .._version import __version__
 from ..errors import ConfigError, DataError
-from ..fileio import atomic_write, write_json
+from ..fileio import atomic_write, read_hashed_pair, write_json
 from .networks import FeedForward
 
 __all__ = ["network_from", "network_spec", "read_bundle", "write_bundle"]
@@ -52,30 +51,7 @@ def write_bundle(
 
 def read_bundle(path: str | Path, schema: str) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
     """The document and tensors :func:`write_bundle` wrote, checked."""
-    p = Path(path)
-    try:
-        doc = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise DataError(f"model file {str(p)!r} does not exist") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DataError(f"model file {str(p)!r} is not valid JSON: {exc}") from None
-    if not isinstance(doc, dict) or doc.get("schema") != schema:
-        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise DataError(f"model file {str(p)!r} must have schema {schema!r}; got {got!r}")
-    try:
-        tensors_path = p.parent / str(doc["tensors"])
-        expected = str(doc["tensors_sha256"])
-    except KeyError as exc:
-        raise DataError(f"model file {str(p)!r} lacks the entry {exc}") from None
-    try:
-        blob = tensors_path.read_bytes()
-    except FileNotFoundError:
-        raise DataError(f"tensors file of {str(p)!r} is missing: {str(tensors_path)!r}") from None
-    if hashlib.sha256(blob).hexdigest() != expected:
-        raise DataError(
-            f"tensors file {str(tensors_path)!r} does not match the SHA-256 recorded in "
-            f"{str(p)!r}: it was changed or belongs to another model"
-        )
+    doc, blob, tensors_path = read_hashed_pair(path, schema, "tensors")
     try:
         # safetensors' loader, not torch.load: raw arrays behind a JSON header, no pickle
         tensors = safetensors.torch.load(blob)
