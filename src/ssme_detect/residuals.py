@@ -93,7 +93,7 @@ class ResidualResult:
 def _full(a: np.ndarray, lead: tuple[int, int], core: int) -> np.ndarray:
     """``a`` broadcast to ``lead + core shape``: the run and time axes of a block."""
     if a.ndim == core + 2:
-        return a
+        return a if a.shape[0] == lead[0] else np.broadcast_to(a, lead + a.shape[2:])
     if a.ndim == core + 1:  # a run axis but no time axis
         return np.broadcast_to(a[:, None], lead + a.shape[1:])
     return np.broadcast_to(a, lead + a.shape)
@@ -148,10 +148,11 @@ class ResidualGenerator:
                     "for a linked model; got None"
                 )
             r = np.asarray(r, dtype=np.float64)
-            if r.shape[:2] != u.shape[:2]:
+            shared = r.ndim == 3 and r.shape[0] == 1 and r.shape[1] == u.shape[1]
+            if r.shape[:2] != u.shape[:2] and not shared:
                 raise DataError(
-                    f"r must have shape {(*u.shape[:2], 'n_schedule')} to match u; got "
-                    f"{describe(r)}"
+                    f"r must have shape {(*u.shape[:2], 'n_schedule')} to match u (or a "
+                    f"leading 1: one schedule for every run); got {describe(r)}"
                 )
         for name, a in (("u", u), ("y", y), ("r", r)):
             if a is not None and not np.all(np.isfinite(a)):
@@ -169,7 +170,9 @@ class ResidualGenerator:
         y
             Measured outputs, same leading shape with ``p`` channels.
         r
-            Schedule per sample (linked models), same leading shape.
+            Schedule per sample (linked models), same leading shape; ``(1, n_samples,
+            n_schedule)`` shares one schedule among all runs (its matrices are then
+            evaluated once).
         """
         u, y, r, single = self._check(u, y, r)
         n_runs, n_samples = u.shape[:2]

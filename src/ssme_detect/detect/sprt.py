@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import check_in_range
+from .._validate import check_in_range, check_positive
 from ..errors import ConfigError, DataError, describe
 from .base import SequentialDetector
 from .gaussian import GaussianShift
@@ -75,6 +75,9 @@ class SPRT(LLRRecursion, SequentialDetector):
         Target false-alarm and missed-detection probabilities of one test, in (0, 1).
     two_sided
         Also test the opposite shift.
+    upper
+        Override Wald's upper boundary :math:`A` (e.g. one calibrated for a false-alarm
+        rate per hour); the lower boundary stays :math:`B` of ``alpha`` and ``beta``.
     """
 
     name = "sprt"
@@ -87,6 +90,7 @@ class SPRT(LLRRecursion, SequentialDetector):
         *,
         two_sided: bool = False,
         restart: bool = True,
+        upper: float | None = None,
     ) -> None:
         if not isinstance(shift, GaussianShift):
             raise ConfigError(f"shift must be a GaussianShift; got {type(shift).__name__}")
@@ -94,6 +98,8 @@ class SPRT(LLRRecursion, SequentialDetector):
         self.shift = shift
         self.alpha, self.beta = float(alpha), float(beta)
         self.upper, self.lower = _boundaries(alpha, beta)
+        if upper is not None:
+            self.upper = check_positive("upper", upper)
         self.two_sided = bool(two_sided)
         self._w = shift.weights
         self._kl = shift.kl

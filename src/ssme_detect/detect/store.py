@@ -40,6 +40,7 @@ def _describe(det: SequentialDetector) -> tuple[dict[str, Any], dict[str, np.nda
                 "kind": "sprt",
                 "alpha": det.alpha,
                 "beta": det.beta,
+                "upper": det.upper,
                 "two_sided": det.two_sided,
                 "restart": det.restart,
             },
@@ -77,6 +78,7 @@ _BUILD: dict[str, Callable[[dict[str, Any], dict[str, np.ndarray]], SequentialDe
         float(d["beta"]),
         two_sided=bool(d["two_sided"]),
         restart=bool(d["restart"]),
+        upper=float(d["upper"]) if "upper" in d else None,
     ),
     "np": lambda d, a: NPThreshold(
         a["cov"], float(d["alpha"]), mode=str(d["mode"]), threshold=a["threshold"]
