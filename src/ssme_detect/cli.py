@@ -613,6 +613,41 @@ def identify(
     con.print(f"saved {json_file} and {npz_file} in {elapsed:.1f} s")
 
 
+@app.command()
+def benchmark(
+    quick: Annotated[
+        bool, typer.Option("--quick/--full", help="The quick campaign or the full one.")
+    ] = True,
+    seed: Annotated[int, typer.Option(help="Campaign seed (onsets, magnitudes, noise).")] = 0,
+    report: Annotated[
+        Path | None, typer.Option(help="Folder for the Markdown table and the plots.")
+    ] = None,
+    jobs: Annotated[int, typer.Option(help="joblib workers (-1: every core).")] = -1,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(help="Run on Dask: 'local:N' (a local cluster of N workers) or tcp://..."),
+    ] = None,
+    progress: Annotated[bool, typer.Option(help="Show progress bars.")] = True,
+    json_path: JsonOpt = None,
+) -> None:
+    """Compare every detector at one false-alarm rate on simulated faults, with the oracle."""
+    from .bench.benchmark import run_benchmark
+    from .bench.campaign import CampaignSettings
+    from .bench.report import markdown_table, write_report
+    from .errors import ConfigError
+
+    if report is not None and report.exists() and not report.is_dir():
+        raise ConfigError(f"--report must be a folder; got the file {str(report)!r}")
+    settings = CampaignSettings.quick(seed) if quick else CampaignSettings.full(seed)
+    result = run_benchmark(settings, n_jobs=jobs, scheduler=scheduler, progress=progress)
+    doc = result.to_dict()
+    config = {"command": "benchmark", "campaign": settings.name, "seed": seed}
+    _emit(json_path, doc, config, seed)
+    if report is not None:
+        write_report(result, report)
+    typer.echo(markdown_table(doc))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning package errors into one-line messages."""
     try:

@@ -38,7 +38,7 @@ from .errors import ConfigError, describe
 from .ident.linked import LinkedModel
 from .pipeline import default_linked_model, engine_residuals
 
-__all__ = ["PaperSettings", "fault_windows", "reproduce"]
+__all__ = ["PaperSettings", "fault_windows", "interpolated_training_set", "reproduce"]
 
 TRAINING = (
     ("opov", 45.0),
@@ -130,7 +130,15 @@ def _train_paper(
     return clf, pc, mr
 
 
-def _train_interpolated(linked: LinkedModel, s: PaperSettings) -> TwoLevelClassifier:
+def interpolated_training_set(
+    linked: LinkedModel, s: PaperSettings
+) -> tuple[list[tuple[str, float]], np.ndarray, np.ndarray]:
+    """The interpolated level's training faults and their noisy Pc and MR windows.
+
+    The paper's six faults plus ``s.n_interpolated`` severities per valve drawn
+    uniformly between its training extremes (seed ``s.seed``), with the default sensor
+    noise (seeds from ``10_000 + s.seed``).
+    """
     rng = np.random.default_rng(s.seed)
     faults = list(TRAINING)
     for valve in ("opov", "fpov"):
@@ -139,6 +147,11 @@ def _train_interpolated(linked: LinkedModel, s: PaperSettings) -> TwoLevelClassi
             (valve, float(x)) for x in rng.uniform(min(anchors), max(anchors), s.n_interpolated)
         ]
     pc, mr = fault_windows(linked, faults, noise="default", seed=10_000 + s.seed)
+    return faults, pc, mr
+
+
+def _train_interpolated(linked: LinkedModel, s: PaperSettings) -> TwoLevelClassifier:
+    faults, pc, mr = interpolated_training_set(linked, s)
     return TwoLevelClassifier(seed=s.seed, severity_targets="interpolated").fit(
         pc, mr, [v for v, _ in faults], [sev for _, sev in faults]
     )

@@ -1,0 +1,146 @@
+"""The benchmark's report: a Markdown table and the ROC and delay-against-severity plots.
+
+Every file is written atomically into the report folder: ``benchmark.md``,
+``roc.png`` and ``delay_vs_severity.png``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..fileio import atomic_write
+from .benchmark import BenchmarkResult
+
+__all__ = ["markdown_table", "write_report"]
+
+
+def _f(v: Any, fmt: str = "{:.2f}") -> str:
+    return "-" if v is None else fmt.format(v)
+
+
+def markdown_table(doc: Mapping[str, Any]) -> str:
+    """The detector table (from the JSON document of the benchmark) as Markdown."""
+    s = doc["settings"]
+    lines = [
+        f"Campaign `{s['name']}` (seed {s['seed']}): {doc['n_scenarios']} fault runs "
+        f"({doc['n_binding']} bind), false alarms counted over {doc['engine_hours']:.1f} "
+        f"engine-hours (thresholds set on another {doc['calibration_hours']:.1f}) at a target "
+        f"of {s['target_per_hour']:g} per hour.",
+        "",
+        "| detector | false alarms / h (95 % CI) | median delay [s] | p95 delay [s] | missed "
+        "| AUC | oracle delay [s] | delay / oracle |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, d in doc["detectors"].items():
+        lo, hi = d["far_ci_per_hour"]
+        lines.append(
+            f"| `{name}` | {d['far_per_hour']:.2f} ({lo:.2f}-{hi:.2f}) "
+            f"| {_f(d['median_delay_s'])} | {_f(d['p95_delay_s'])} "
+            f"| {d['missed_rate']:.3f} | {_f(d['auc'], '{:.3f}')} "
+            f"| {_f(d['bound_delay_s'])} | {_f(d['delay_to_bound'])} |"
+        )
+    o = doc["oracle"]
+    lines += [
+        "",
+        f"Oracle (exact log-likelihood-ratio CUSUM of the true signature): median delay "
+        f"{_f(o['median_delay_s'])} s, p95 {_f(o['p95_delay_s'])} s, missed "
+        f"{_f(o['missed_rate'], '{:.3f}')}. First-order asymptotic delay ln(ARL0)/K "
+        "(for reference only, not a measurement): median "
+        f"{_f(o['asymptotic_median_delay_s'], '{:.3f}')} s.",
+        "",
+        "Median delay [s] per stuck-valve deficit:",
+        "",
+    ]
+    sev_keys = sorted(
+        {k for d in doc["detectors"].values() for k in d["by_severity"]},
+        key=lambda k: float(k.split(":")[1].removesuffix("deg")),
+    )
+    lines.append("| detector | " + " | ".join(k.split(":")[1] for k in sev_keys) + " |")
+    lines.append("|---|" + "---|" * len(sev_keys))
+    for name, d in doc["detectors"].items():
+        cells = [_f(d["by_severity"].get(k, {}).get("median_delay_s")) for k in sev_keys]
+        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    iso, sev = doc["isolation"], doc["severity"]
+    lines += [
+        "",
+        f"Isolation ({iso['n_test']} stuck valves, paper profile): two-level classifier "
+        f"accuracy {iso['accuracy']:.3f}, severity MAE {_f(sev['mae_deg'], '{:.3f}')} deg; "
+        f"baseline {iso['baseline']} accuracy {iso['baseline_accuracy']:.3f}, "
+        f"{sev['baseline']} MAE {_f(sev['baseline_mae_deg'], '{:.3f}')} deg.",
+        "",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _plot_roc(result: BenchmarkResult, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True, constrained_layout=True)
+    groups = (("dy1", "dy1"), ("dy2", "dy2"), ("kalman", "kalman + baselines"))
+    for ax, (src, title) in zip(axes, groups, strict=True):
+        for name, curve in result.roc_curves.items():
+            base = name in ("redline", "cmd-vs-pos")
+            if name.endswith("/" + src) or (src == "kalman" and base):
+                auc = result.detectors[name].auc
+                ax.plot(curve["fpr"], curve["tpr"], lw=1.2, label=f"{name} ({_f(auc, '{:.3f}')})")
+        ax.plot([0, 1], [0, 1], color="0.7", lw=0.8, ls=":")
+        ax.set_title(f"ROC over runs, {title}", fontsize=9, loc="left")
+        ax.set_xlabel("false-positive rate (fault-free runs)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    axes[0].set_ylabel("true-positive rate (fault runs)")
+    out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
+    plt.close(fig)
+    return out
+
+
+def _plot_delays(result: BenchmarkResult, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stuck = [c for c in result.cases if c["label"].endswith("-stuck") and c["bind_s"] is not None]
+    sev = sorted({c["severity"] for c in stuck})
+    shown = ["np/dy2", "chi2/dy2", "cusum/dy2", "glr/dy2", "glr/kalman", "redline", "cmd-vs-pos"]
+    fig, ax = plt.subplots(figsize=(7.5, 4.6), constrained_layout=True)
+    for name in [*shown, "oracle"]:
+        if name not in result.delays:
+            continue
+        med = []
+        for s in sev:
+            d = [result.delays[name][c["index"]] for c in stuck if c["severity"] == s]
+            hit = [x for x in d if x is not None]
+            med.append(np.median(hit) if hit else np.nan)
+        style = {"color": "k", "lw": 2.0, "ls": "--"} if name == "oracle" else {"lw": 1.2}
+        ax.plot(sev, med, marker="o", ms=3, label=name, **style)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("stuck-valve deficit [deg]")
+    ax.set_ylabel("median detection delay from binding [s]")
+    ax.set_title("delay against severity (stuck OPOV and FPOV, every condition)", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
+    plt.close(fig)
+    return out
+
+
+def write_report(result: BenchmarkResult, folder: str | Path) -> list[Path]:
+    """Write ``benchmark.md``, ``roc.png`` and ``delay_vs_severity.png`` into ``folder``."""
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    text = markdown_table(result.to_dict())
+    md = atomic_write(out / "benchmark.md", lambda fh: fh.write(text))
+    return [
+        md,
+        _plot_roc(result, out / "roc.png"),
+        _plot_delays(result, out / "delay_vs_severity.png"),
+    ]

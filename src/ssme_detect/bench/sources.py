@@ -1,0 +1,119 @@
+r"""The residual sources every benchmarked test runs on.
+
+For each run (:class:`~ssme_detect.bench.runs.RunArrays`):
+
+``dy1``, ``dy2``
+    The paper's residuals, eqs. (11) and (12), of the linked model.
+``kalman``
+    Innovations of the scheduled Kalman filter on the linked model (gains from
+    filterpy, :class:`~ssme_detect.detect.kalman_scheduled.ScheduledKalman`), with the
+    sensor noise as :math:`R` and :math:`Q = qI`, :math:`q` chosen by maximum likelihood
+    on fault-free runs (:func:`fit_kalman`).
+``static``
+    Each output minus its trim value at the requested operating point,
+    :math:`y - y_0(r)`: what redline limits watch.
+``cmdpos``
+    Valve command minus measured position, per valve (the real engine measures valve
+    positions).
+``oracle``
+    The measurement minus the noise-free fault-free trajectory, :math:`y - y^{nom}`:
+    exactly the fault's effect plus white sensor noise. Only the oracle may use it.
+
+Samples before ``burn_in_s`` are NaN (left out of every test).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..detect.kalman_scheduled import ScheduledKalman
+from ..engine.plant import PAPER_OUTPUTS
+from ..engine.sensors import DEFAULT_NOISE
+from ..ident.linked import LinkedModel
+from ..residuals import StateSpaceModel, StateVariableFilter
+from .runs import RunArrays
+
+__all__ = [
+    "KALMAN_Q_GRID",
+    "MODEL_SOURCES",
+    "SourceModels",
+    "fit_kalman",
+    "residual_sources",
+]
+
+#: The residual sources the model-based tests run on.
+MODEL_SOURCES: tuple[str, ...] = ("dy1", "dy2", "kalman")
+#: Candidate process-noise levels :math:`q` of the Kalman filter.
+KALMAN_Q_GRID: tuple[float, ...] = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
+
+
+@dataclass(frozen=True, eq=False)
+class SourceModels:
+    """The linked model and the Kalman filter the sources are computed with."""
+
+    linked: LinkedModel
+    kalman: ScheduledKalman
+
+
+def _noise_cov(level: float) -> np.ndarray:
+    return np.array([(DEFAULT_NOISE[c] * level) ** 2 for c in PAPER_OUTPUTS])
+
+
+def fit_kalman(
+    linked: LinkedModel,
+    runs: Sequence[RunArrays],
+    noise_level: float,
+    *,
+    skip: int = 10,
+    grid: Sequence[float] = KALMAN_Q_GRID,
+) -> tuple[ScheduledKalman, float]:
+    r"""The Kalman filter whose :math:`q` maximises the innovations' likelihood.
+
+    Minimises the mean Gaussian negative log-likelihood
+    :math:`\overline{\log\det S_k + \gamma_k^\top S_k^{-1}\gamma_k}` over ``grid``,
+    on fault-free ``runs`` (samples from ``skip`` on).
+    """
+    r_cov = _noise_cov(noise_level)
+    best: tuple[float, float] | None = None
+    for q in grid:
+        kf = ScheduledKalman(linked, q, r_cov)
+        total, count = 0.0, 0
+        for run in runs:
+            res = kf.run(run.u, run.y, run.sched)
+            g = res.innovations[:, skip:]
+            s = res.covariance[0, skip:]
+            s_inv = np.linalg.inv(s)
+            quad = np.einsum("rkp,kpq,rkq->rk", g, s_inv, g)
+            total += float(quad.sum() + np.linalg.slogdet(s)[1].sum() * g.shape[0])
+            count += quad.size
+        nll = total / max(count, 1)
+        if best is None or nll < best[0]:
+            best = (nll, float(q))
+    assert best is not None
+    return ScheduledKalman(linked, best[1], r_cov), best[1]
+
+
+def residual_sources(
+    runs: RunArrays, models: SourceModels, dt: float, burn_in_s: float
+) -> dict[str, np.ndarray]:
+    """Every source ``(R, N, channels)`` of ``runs`` (see the module notes)."""
+    lm = models.linked
+    dy1 = StateVariableFilter(lm).run(runs.u, runs.y, runs.sched).residual
+    dy2 = StateSpaceModel(lm).run(runs.u, runs.y, runs.sched).residual
+    kal = models.kalman.run(runs.u, runs.y, runs.sched).innovations
+    y0 = lm.scheduled(runs.sched[0]).y0
+    out = {
+        "dy1": dy1,
+        "dy2": dy2,
+        "kalman": kal,
+        "static": runs.y - y0[None],
+        "cmdpos": runs.u - runs.pos,
+        "oracle": runs.y - runs.y_nominal[None],
+    }
+    k = round(burn_in_s / dt)
+    for v in out.values():
+        v[:, :k] = np.nan
+    return out

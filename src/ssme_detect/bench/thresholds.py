@@ -1,0 +1,117 @@
+r"""Thresholds for a false-alarm rate per engine-hour, calibrated exactly and cheaply.
+
+With :math:`T` hours of fault-free calibration running and a target of :math:`\lambda`
+alarms per hour, at most :math:`k = \lfloor \lambda T \rfloor` alarms may fire; the
+threshold is the smallest :math:`h` at which the detector, restarted after each alarm,
+fires at most :math:`k` times over the calibration runs (the rule of
+:func:`~ssme_detect.detect.calibrate.calibrate_rate`).
+
+Every benchmarked statistic restarts to its initial value, and the recursions are
+monotone in their state, so the statistic after a restart never exceeds the
+statistic of the same run without restarts (CUSUM: :math:`0 \le g`; GLR: a maximum
+over fewer candidate onsets; SPRT: a reset from above the boundary to 0; memoryless
+tests: no state). A run can therefore alarm at :math:`h` only if its *unrestarted*
+maximum :math:`M_i` reaches :math:`h`. Let :math:`M_{(k+1)}` be the :math:`(k+1)`-th
+largest maximum: below it more than :math:`k` runs alarm, so :math:`h > M_{(k+1)}`,
+and only the runs with :math:`M_i \ge M_{(k+1)}` (at most :math:`k + 1` plus ties)
+can alarm at any admissible :math:`h`. The bisection runs on those few runs alone, and
+its answer is that of a bisection over every run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DataError
+from .detectors import DetectorDesign
+
+__all__ = ["Threshold", "allowed_alarms", "calibrate_threshold", "run_maxima", "top_runs"]
+
+
+@dataclass(frozen=True)
+class Threshold:
+    """A calibrated threshold and what it gave on the calibration runs."""
+
+    value: float
+    count: int
+    allowed: int
+    hours: float
+
+
+def allowed_alarms(target_per_hour: float, hours: float) -> int:
+    """:math:`\\lfloor \\lambda T \\rfloor`, the alarms the calibration runs may hold."""
+    return math.floor(target_per_hour * hours + 1e-9)
+
+
+def run_maxima(design: DetectorDesign, source: np.ndarray) -> np.ndarray:
+    """Largest unrestarted statistic of each run ``(R,)`` (``-inf`` for an empty run)."""
+    res = design.build(1.0, restart=False).run(source)
+    stat = np.where(res.skipped, -np.inf, res.statistic)
+    return stat.max(axis=1)
+
+
+def top_runs(maxima: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the runs whose maximum is among the ``k + 1`` largest (ties kept)."""
+    m = np.asarray(maxima, dtype=np.float64)
+    if m.size <= k + 1:
+        return np.arange(m.size)
+    cut = np.partition(m, m.size - (k + 1))[m.size - (k + 1)]
+    return np.nonzero(m >= cut)[0]
+
+
+def calibrate_threshold(
+    design: DetectorDesign,
+    maxima: np.ndarray,
+    candidates: Sequence[np.ndarray],
+    *,
+    target_per_hour: float,
+    hours: float,
+    iterations: int = 60,
+) -> Threshold:
+    """The smallest threshold with at most :func:`allowed_alarms` false alarms.
+
+    Parameters
+    ----------
+    design
+        The detector.
+    maxima
+        Unrestarted maxima of *every* calibration run (:func:`run_maxima`).
+    candidates
+        Source records ``(R_i, N, p)`` holding at least every run among the
+        ``k + 1`` largest maxima (:func:`top_runs` of each part).
+    target_per_hour, hours
+        Target rate and the calibration runs' valid hours.
+    """
+    k = allowed_alarms(target_per_hour, hours)
+    m = np.sort(np.asarray(maxima, dtype=np.float64))[::-1]
+    if m.size == 0 or not np.isfinite(m[0]):
+        raise DataError(f"{design.name}: the calibration runs hold no valid sample")
+    pool = [c for c in candidates if c.shape[0]]
+    if not pool:
+        raise DataError(f"{design.name}: no candidate runs to calibrate on")
+    cand = np.concatenate(pool)
+
+    def count(h: float) -> int:
+        return int(design.build(h).run(cand).n_alarms.sum())
+
+    # thresholds must be positive; at or below M_(k+1) more than k runs would alarm
+    lo = 1e-12 if m.size <= k else max(float(np.nextafter(m[k], np.inf)), 1e-12)
+    n_lo = count(lo)
+    if n_lo <= k:
+        return Threshold(lo, n_lo, k, hours)
+    hi = float(m[0]) * (1.0 + 1e-9) + 1e-12
+    n_hi = count(hi)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        n = count(mid)
+        if n <= k:
+            hi, n_hi = mid, n
+        else:
+            lo = mid
+        if hi - lo <= 1e-9 * max(1.0, abs(hi)):
+            break
+    return Threshold(hi, n_hi, k, hours)
