@@ -1,0 +1,126 @@
+"""The benchmark end to end: its contract, determinism, and the same result on Dask."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ssme_detect.bench.benchmark import run_benchmark
+from ssme_detect.bench.campaign import CampaignSettings
+from ssme_detect.cli import main
+from ssme_detect.errors import ConfigError
+
+TINY = CampaignSettings(
+    name="tiny",
+    profiles=("paper", "steady:104"),
+    stuck_deficits_deg=(0.1, 1.0),
+    other_modes=("hpft-efficiency", "sensor-bias:pc_psia"),
+    duration_s=8.0,
+    onset_range_s=(2.0, 4.0),
+    horizon_s=4.0,
+    nominal_hours=3.0,
+    n_isolation=4,
+)
+CONTRACT = ("far_per_hour", "median_delay_s", "p95_delay_s", "missed_rate", "auc",
+            "bound_delay_s", "delay_to_bound")  # fmt: skip
+
+
+def _strip(doc: dict) -> dict:  # type: ignore[type-arg]
+    return {k: v for k, v in doc.items() if k != "wall_s"}
+
+
+@pytest.fixture(scope="module")
+def tiny() -> dict:  # type: ignore[type-arg]
+    return run_benchmark(TINY, n_jobs=1).to_dict()
+
+
+def test_every_detector_reports_the_contract(tiny: dict) -> None:  # type: ignore[type-arg]
+    names = set(tiny["detectors"])
+    for test in ("np", "chi2", "cusum", "sprt", "glr"):
+        for src in ("dy1", "dy2", "kalman"):
+            assert f"{test}/{src}" in names
+    assert {"redline", "cmd-vs-pos"} <= names
+    for d in tiny["detectors"].values():
+        assert set(CONTRACT) <= set(d)
+        assert 0.0 <= d["missed_rate"] <= 1.0
+        lo, hi = d["far_ci_per_hour"]
+        assert lo <= d["far_per_hour"] <= hi
+        if d["delay_to_bound"] is not None:
+            assert d["bound_delay_s"] is not None
+    assert tiny["n_scenarios"] == len(TINY.conditions()) * 6
+    assert tiny["engine_hours"] >= TINY.nominal_hours - 1e-9
+    assert set(tiny["isolation"]["confusion"]) == {"labels", "matrix"}
+    m = np.array(tiny["isolation"]["confusion"]["matrix"])
+    assert m.sum() == TINY.n_isolation
+
+
+def test_large_faults_are_caught_and_the_oracle_bounds_the_delays(tiny: dict) -> None:  # type: ignore[type-arg]
+    # a 1 deg deficit moves Pc by several sigma at once: every model-based test catches it
+    for name in ("chi2/dy2", "glr/dy2", "np/kalman"):
+        big = tiny["detectors"][name]["by_severity"]["stuck:1deg"]
+        assert big["missed_rate"] == 0.0
+    o = tiny["oracle"]
+    assert o["missed_rate"] <= min(d["missed_rate"] for d in tiny["detectors"].values())
+    # the oracle knows signature and timing: no detector's median beats it on shared runs
+    ratios = [d["delay_to_bound"] for d in tiny["detectors"].values() if d["delay_to_bound"]]
+    assert ratios
+    assert min(ratios) >= 1.0
+
+
+def test_results_do_not_depend_on_the_number_of_workers(tiny: dict) -> None:  # type: ignore[type-arg]
+    again = run_benchmark(TINY, n_jobs=2).to_dict()
+    assert _strip(again) == _strip(tiny)
+
+
+def test_the_same_campaign_on_a_dask_local_cluster(tiny: dict) -> None:  # type: ignore[type-arg]
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster,
+        Client(cluster) as client,
+    ):
+        doc = run_benchmark(TINY, scheduler=client).to_dict()
+    assert _strip(doc) == _strip(tiny)
+
+
+def test_bad_scheduler() -> None:
+    with pytest.raises(ConfigError, match="scheduler"):
+        run_benchmark(TINY, scheduler="local:0")
+    with pytest.raises(ConfigError, match="settings must be a CampaignSettings"):
+        run_benchmark({"name": "quick"})  # type: ignore[arg-type]
+
+
+def test_cli_quick_contract(tmp_path: Path) -> None:
+    out, rep = tmp_path / "b.json", tmp_path / "report"
+    assert main(["benchmark", "--quick", "--json", str(out), "--report", str(rep),
+                 "--no-progress"]) == 0  # fmt: skip
+    doc = json.loads(out.read_text())
+    for key in ("detectors", "isolation", "severity", "n_scenarios", "engine_hours"):
+        assert key in doc
+    assert doc["engine_hours"] >= 10.0
+    for name in ("cusum/dy2", "glr/kalman", "redline", "cmd-vs-pos"):
+        d = doc["detectors"][name]
+        assert set(CONTRACT) <= set(d)
+        # calibrated at 1/h on other seeds: the count on 10 h is Poisson-like around 10,
+        # clustered by transients; a rate beyond 4/h would mean a broken calibration
+        assert d["far_per_hour"] < 4.0
+    assert "mae_deg" in doc["severity"]
+    assert {"accuracy", "confusion"} <= set(doc["isolation"])
+    for f in ("benchmark.md", "roc.png", "delay_vs_severity.png"):
+        assert (rep / f).stat().st_size > 0
+    assert "| `cusum/dy2` |" in (rep / "benchmark.md").read_text()
+    assert not math.isnan(doc["detectors"]["chi2/dy2"]["auc"])
+
+
+def test_cli_refuses_a_file_as_report_folder(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    f = tmp_path / "x"
+    f.write_text("keep")
+    assert main(["benchmark", "--report", str(f), "--json", str(tmp_path / "b.json")]) == 2
+    assert "--report must be a folder" in capsys.readouterr().err
+    assert f.read_text() == "keep"
+    assert not (tmp_path / "b.json").exists()

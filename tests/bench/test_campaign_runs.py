@@ -1,0 +1,91 @@
+"""The campaign's draws and its cheap fault-free runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ssme_detect.bench.campaign import (
+    CampaignSettings,
+    Condition,
+    bench_profile,
+    fault_cases,
+    nominal_seeds,
+)
+from ssme_detect.bench.runs import fault_runs, nominal_runs, nominal_truth, sensor_model
+from ssme_detect.engine.simulate import COLUMNS, Scenario, simulate_batch
+from ssme_detect.errors import ConfigError
+
+SMALL = CampaignSettings(
+    profiles=("paper", "steady:104"),
+    stuck_deficits_deg=(0.2,),
+    other_modes=("hpft-efficiency", "opov-frozen", "sensor-bias:pc_psia"),
+    duration_s=8.0,
+    onset_range_s=(2.0, 4.0),
+    horizon_s=4.0,
+    nominal_hours=3.0,
+    n_isolation=4,
+)
+
+
+@pytest.mark.parametrize("mode", ["replay", "closed"])
+def test_fault_free_sets_equal_simulating_each_seed(mode: str) -> None:
+    cond = Condition("paper", mode, 1.5)
+    truth = nominal_truth(cond, SMALL)
+    seeds = nominal_seeds(SMALL, "counting")[:3]
+    cheap = nominal_runs(cond, SMALL, seeds, truth)
+    prof = bench_profile("paper", SMALL.duration_s)
+    full = simulate_batch(
+        [Scenario(prof, seed=int(s), mode=mode) for s in seeds],
+        duration=SMALL.duration_s,
+        noise=sensor_model(1.5),
+    )
+    cols = [COLUMNS.index(c) for c in ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")]
+    np.testing.assert_array_equal(cheap.y, full.values[:, :, cols])
+    np.testing.assert_array_equal(cheap.u, full.values[:, :, :2])
+
+
+def test_seed_sets_are_disjoint_and_cover_the_hours() -> None:
+    cal, cnt = nominal_seeds(SMALL, "calibration"), nominal_seeds(SMALL, "counting")
+    cases = fault_cases(SMALL)
+    assert not set(cal) & set(cnt)
+    assert not (set(cal) | set(cnt)) & {c.seed for c in cases}
+    n_valid = round(SMALL.duration_s / SMALL.dt) - round(SMALL.burn_in_s / SMALL.dt)
+    hours = len(cal) * len(SMALL.conditions()) * n_valid * SMALL.dt / 3600
+    assert hours >= SMALL.nominal_hours
+    assert fault_cases(SMALL) == cases  # deterministic for a seed
+    assert len(cases) == len(SMALL.conditions()) * (2 + 3)
+
+
+def test_stuck_valves_bind_at_their_onset_and_frozen_when_the_command_moves() -> None:
+    cond = Condition("paper", "replay", 1.0)
+    cases = [c for c in fault_cases(SMALL) if c.condition == cond]
+    truth = nominal_truth(cond, SMALL)
+    runs = fault_runs(cond, cases, SMALL, truth)
+    for c, b in zip(cases, runs.bind, strict=True):
+        k = round(c.onset_s / SMALL.dt)
+        if c.is_stuck or c.label.startswith("sensor") or c.label.endswith("efficiency"):
+            assert b == k, c
+        else:  # frozen: the paper profile moves the OPOV soon after any onset in 2-4 s
+            assert b >= k
+    bias = next(i for i, c in enumerate(cases) if c.label.startswith("sensor-bias"))
+    k = round(cases[bias].onset_s / SMALL.dt)
+    # the noise-free measurement carries the bias, the process does not
+    step = runs.y_true[bias, k:, 0] - runs.y_nominal[k:, 0]
+    np.testing.assert_allclose(step, cases[bias].severity, atol=1e-9)
+
+
+def test_profiles_and_bad_settings() -> None:
+    f = bench_profile("flight:20", 16.0)
+    assert f.duration == 16.0
+    assert f.at(np.array([10.0]))[0][0] == pytest.approx(67.0)  # the throttle-down at 26-30 s
+    with pytest.raises(ConfigError, match="profile must be"):
+        bench_profile("orbit", 8.0)
+    with pytest.raises(ConfigError, match="modes must be"):
+        CampaignSettings(modes=("open",))
+    with pytest.raises(ConfigError, match=r"nominal_hours \* target_per_hour must be >= 3"):
+        CampaignSettings(nominal_hours=1.0)
+    with pytest.raises(ConfigError, match="other_modes must be among"):
+        CampaignSettings(other_modes=("opov-stuck",))
+    with pytest.raises(ConfigError, match="onset_range_s must lie"):
+        CampaignSettings(onset_range_s=(0.1, 2.0))

@@ -1,0 +1,78 @@
+"""The screened calibration is the full bisection's answer; the oracle meets its rate."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ssme_detect.bench.detectors import DetectorDesign
+from ssme_detect.bench.oracle import cusum_path, oracle_delays
+from ssme_detect.bench.thresholds import allowed_alarms, calibrate_threshold, run_maxima, top_runs
+
+
+def _ar_noise(rng: np.random.Generator, shape: tuple[int, int, int]) -> np.ndarray:
+    # correlated residuals, as the model residuals are
+    e = rng.standard_normal(shape)
+    out = np.empty_like(e)
+    out[:, 0] = e[:, 0]
+    for k in range(1, shape[1]):
+        out[:, k] = 0.6 * out[:, k - 1] + e[:, k]
+    return out
+
+
+@pytest.mark.parametrize("test", ["np", "chi2", "cusum", "sprt", "glr"])
+def test_threshold_is_the_smallest_with_at_most_k_alarms(test: str) -> None:
+    rng = np.random.default_rng(3)
+    r = _ar_noise(rng, (300, 200, 2))
+    cov = np.cov(r.reshape(-1, 2).T)
+    sig = np.broadcast_to(np.eye(2), (10, 2, 2)).copy()
+    shifts = (np.array([0.8, 0.0]), np.array([0.0, 0.8]))
+    d = DetectorDesign(f"{test}/x", test, "x", cov, shifts if test in ("cusum", "sprt") else (),
+                       sig if test == "glr" else None)  # fmt: skip
+    hours = r.shape[0] * r.shape[1] * 0.04 / 3600
+    target = 20.0 / hours  # 20 alarms allowed
+    k = allowed_alarms(target, hours)
+    parts = np.array_split(np.arange(r.shape[0]), 3)
+    maxima = [run_maxima(d, r[p]) for p in parts]
+    cands = [r[p][top_runs(m, k)] for p, m in zip(parts, maxima, strict=True)]
+    th = calibrate_threshold(d, np.concatenate(maxima), cands, target_per_hour=target, hours=hours)
+    total = int(d.build(th.value).run(r).n_alarms.sum())  # over every run, not the candidates
+    assert total == th.count <= k
+    below = th.value * (1 - 1e-6)
+    assert int(d.build(below).run(r).n_alarms.sum()) > k
+
+
+def test_cusum_path_restarts() -> None:
+    s = np.array([[1.0, 1.0, 1.0, -5.0, np.nan, 2.0, 2.0]])
+    stat, alarm = cusum_path(s, 2.0)
+    np.testing.assert_array_equal(alarm[0], [False, True, False, False, False, True, True])
+    np.testing.assert_allclose(stat[0], [1, 2, 1, 0, 0, 2, 2])
+
+
+def test_the_oracle_meets_its_false_alarm_rate_and_detects_a_step() -> None:
+    rng = np.random.default_rng(11)
+    n_runs, n, p, dt = 12, 400, 4, 0.04
+    var = np.array([36.0, 3e-4, 1200.0, 500.0])
+    bind = np.full(n_runs, 100)
+    sig = np.zeros((n_runs, n, p))
+    sig[:, 100:] = np.sqrt(var) * np.array([0.5, 0.0, 0.3, 0.0])  # a 0.58-sigma step
+    noise = rng.standard_normal((n_runs, n, p)) * np.sqrt(var)
+    seeds = np.arange(n_runs)
+    # fault-free data: every alarm is false; over 12 runs x 20 calibrations-worth of hours
+    free = oracle_delays(noise, sig, bind, var, dt=dt, target_per_hour=20.0,
+                         nominal_hours=2.0, seeds=seeds)  # fmt: skip
+    # counting: each run's threshold was set for 20/h over 2 h of null draws; on these
+    # 12 runs x 300 post-binding samples (0.04 h) the expected count is at most 0.8
+    hours = n_runs * n * dt / 3600
+    lam = 20.0 * hours
+    n_alarms = int((free.first_alarm >= 0).sum())
+    assert n_alarms <= lam + 3 * math.sqrt(lam) + 1
+    hit = oracle_delays(noise + sig, sig, bind, var, dt=dt, target_per_hour=20.0,
+                        nominal_hours=2.0, seeds=seeds)  # fmt: skip
+    assert (hit.first_alarm >= 100).all()
+    delay = (hit.first_alarm - 100) * dt
+    # K = 0.17 nats/sample; the threshold is of order ln(ARL0) ~ 8: about 2 s
+    assert 0.3 < np.median(delay) < 4.0
+    assert np.isfinite(hit.asymptotic_s).all()
