@@ -35,6 +35,7 @@ nav:
   - Identification and residuals: identification.md
   - Detectors: detection.md
   - Classifier: classify.md
+  - Benchmark: benchmark.md
   - Command line: cli.md
   - Architecture: architecture.md
   - Theory:

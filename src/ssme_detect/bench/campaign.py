@@ -297,6 +297,7 @@ def fault_cases(settings: CampaignSettings) -> list[BenchCase]:
                         mag = -mag
                 else:
                     mag = 0.0 if math.isnan(sev) else sev
+                mag = float(f"{mag:.6g}")  # the precision of the fault specification
                 onset = round(float(rng.uniform(lo, hi)) / settings.dt) * settings.dt
                 i = len(cases)
                 cases.append(BenchCase(i, cond, label, mag, unit, onset, base + 3 * i + 2))

@@ -61,9 +61,11 @@ def markdown_table(doc: Mapping[str, Any]) -> str:
     )
     lines.append("| detector | " + " | ".join(k.split(":")[1] for k in sev_keys) + " |")
     lines.append("|---|" + "---|" * len(sev_keys))
-    for name, d in doc["detectors"].items():
-        cells = [_f(d["by_severity"].get(k, {}).get("median_delay_s")) for k in sev_keys]
-        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    rows = [(f"`{n}`", d["by_severity"]) for n, d in doc["detectors"].items()]
+    rows.append(("oracle", o["by_severity"]))
+    for name, groups in rows:
+        cells = [_f(groups.get(k, {}).get("median_delay_s")) for k in sev_keys]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     iso, sev = doc["isolation"], doc["severity"]
     lines += [
         "",
