@@ -91,6 +91,10 @@ def test_the_same_campaign_on_a_dask_local_cluster(tiny: dict) -> None:  # type:
 def test_bad_scheduler() -> None:
     with pytest.raises(ConfigError, match="scheduler"):
         run_benchmark(TINY, scheduler="local:0")
+    with pytest.raises(ConfigError, match="scheduler must be 'local:N'"):
+        run_benchmark(TINY, scheduler="udp://x")
+    with pytest.raises(ConfigError, match="n_jobs must be"):
+        run_benchmark(TINY, n_jobs=0)
     with pytest.raises(ConfigError, match="settings must be a CampaignSettings"):
         run_benchmark({"name": "quick"})  # type: ignore[arg-type]
 

@@ -32,7 +32,7 @@ SMALL = CampaignSettings(
 def test_fault_free_sets_equal_simulating_each_seed(mode: str) -> None:
     cond = Condition("paper", mode, 1.5)
     truth = nominal_truth(cond, SMALL)
-    seeds = nominal_seeds(SMALL, "counting")[:3]
+    seeds = nominal_seeds(SMALL, "counting", 0)[:3]
     cheap = nominal_runs(cond, SMALL, seeds, truth)
     prof = bench_profile("paper", SMALL.duration_s)
     full = simulate_batch(
@@ -46,10 +46,14 @@ def test_fault_free_sets_equal_simulating_each_seed(mode: str) -> None:
 
 
 def test_seed_sets_are_disjoint_and_cover_the_hours() -> None:
-    cal, cnt = nominal_seeds(SMALL, "calibration"), nominal_seeds(SMALL, "counting")
+    n_cond = len(SMALL.conditions())
+    cal = [set(nominal_seeds(SMALL, "calibration", i)) for i in range(n_cond)]
+    cnt = [set(nominal_seeds(SMALL, "counting", i)) for i in range(n_cond)]
+    every = [*cal, *cnt]
+    assert len(set().union(*every)) == sum(len(x) for x in every)  # each seed used once
     cases = fault_cases(SMALL)
-    assert not set(cal) & set(cnt)
-    assert not (set(cal) | set(cnt)) & {c.seed for c in cases}
+    assert not set().union(*every) & {c.seed for c in cases}
+    cal = cal[0]
     n_valid = round(SMALL.duration_s / SMALL.dt) - round(SMALL.burn_in_s / SMALL.dt)
     hours = len(cal) * len(SMALL.conditions()) * n_valid * SMALL.dt / 3600
     assert hours >= SMALL.nominal_hours
@@ -89,3 +93,7 @@ def test_profiles_and_bad_settings() -> None:
         CampaignSettings(other_modes=("opov-stuck",))
     with pytest.raises(ConfigError, match="onset_range_s must lie"):
         CampaignSettings(onset_range_s=(0.1, 2.0))
+    with pytest.raises(ConfigError, match="profiles must not repeat"):
+        CampaignSettings(profiles=("paper", "paper"))
+    with pytest.raises(ConfigError, match="burn_in_s must be"):
+        CampaignSettings(burn_in_s=-1.0)

@@ -308,6 +308,12 @@ def run_benchmark(
     s = settings if settings is not None else CampaignSettings.quick()
     if not isinstance(s, CampaignSettings):
         raise ConfigError(f"settings must be a CampaignSettings; got {describe(settings)}")
+    if not isinstance(n_jobs, int) or isinstance(n_jobs, bool) or n_jobs == 0 or n_jobs < -1:
+        raise ConfigError(f"n_jobs must be -1 (every core) or an integer >= 1; got {n_jobs!r}")
+    if isinstance(scheduler, str) and not scheduler.startswith(("local:", "tcp://")):
+        raise ConfigError(
+            f"scheduler must be 'local:N' or a 'tcp://host:port' address; got {scheduler!r}"
+        )
     t0 = time.perf_counter()
     from .campaign import fault_cases
 
@@ -325,7 +331,7 @@ def run_benchmark(
         jobs = n_jobs if scheduler is None else -1
         sims = _map(
             simulate_condition,
-            [(c, by_cond[c.key], s, N_PILOT) for c in conds],
+            [(c, i, by_cond[c.key], s, N_PILOT) for i, c in enumerate(conds)],
             n_jobs=jobs,
             label="simulate",
             bar=bar,
@@ -353,6 +359,7 @@ def run_benchmark(
             [
                 (
                     x.condition,
+                    x.index,
                     x.truth,
                     s,
                     models[x.condition.noise],
@@ -383,6 +390,7 @@ def run_benchmark(
             [
                 (
                     x.condition,
+                    x.index,
                     x.truth,
                     x.faults,
                     by_cond[x.condition.key],

@@ -220,6 +220,19 @@ class CampaignSettings:
                 raise ConfigError(f"{name} must be an integer >= 1; got {describe(v)}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ConfigError(f"seed must be an integer >= 0; got {describe(self.seed)}")
+        if not self.profiles:
+            raise ConfigError("profiles must name at least one profile; got none")
+        for name in ("profiles", "modes", "noise_levels"):
+            vals = getattr(self, name)
+            if len(set(vals)) != len(vals):
+                raise ConfigError(f"{name} must not repeat an entry; got {list(vals)}")
+        for name in ("noise_levels", "stuck_deficits_deg"):
+            if not all(math.isfinite(v) for v in getattr(self, name)):
+                raise ConfigError(f"{name} must be finite; got {list(getattr(self, name))}")
+        if not (math.isfinite(self.burn_in_s) and self.burn_in_s >= 0.0):
+            raise ConfigError(f"burn_in_s must be a finite number >= 0; got {self.burn_in_s!r}")
+        if len(self.onset_range_s) != 2:
+            raise ConfigError(f"onset_range_s must be (lo, hi); got {self.onset_range_s!r}")
         lo, hi = self.onset_range_s
         if not (self.burn_in_s < lo <= hi < self.duration_s):
             raise ConfigError(
@@ -304,18 +317,20 @@ def fault_cases(settings: CampaignSettings) -> list[BenchCase]:
     return cases
 
 
-def nominal_seeds(settings: CampaignSettings, which: str) -> np.ndarray:
-    """Noise seeds of the fault-free runs of one condition: ``"calibration"`` or
-    ``"counting"`` (disjoint from each other and from the fault runs' seeds).
+def nominal_seeds(settings: CampaignSettings, which: str, condition: int) -> np.ndarray:
+    """Noise seeds of the fault-free runs of condition number ``condition`` (its place
+    in :meth:`CampaignSettings.conditions`): ``"calibration"`` or ``"counting"``.
 
-    Every condition uses the same seeds; its runs differ from another condition's by
-    the profile, the loop or the noise level.
+    Every seed is used once in a campaign: the sets are disjoint from each other, from
+    every other condition's (a replayed and a closed-loop run of one profile follow
+    nearly the same trajectory, so shared seeds would pair their false alarms) and from
+    the fault runs' seeds.
     """
     if which not in ("calibration", "counting"):
         raise ConfigError(f"which must be 'calibration' or 'counting'; got {which!r}")
     n = settings.runs_per_condition()
     offset = 0 if which == "calibration" else 1
-    return _seed_base(settings) + 3 * np.arange(n) + offset
+    return _seed_base(settings) + 3 * (np.arange(n) + n * int(condition)) + offset
 
 
 def _seed_base(settings: CampaignSettings) -> int:

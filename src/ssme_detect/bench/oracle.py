@@ -159,7 +159,7 @@ def oracle_delays(
         n_valid = int(valid[i].sum())
         n_null = max(math.ceil(nominal_hours * 3600.0 / (n_valid * dt)), 1)
         allowed = allowed_alarms(target_per_hour, n_null * n_valid * dt / 3600.0)
-        rng = np.random.default_rng(int(seeds[i]))
+        rng = np.random.default_rng([int(seeds[i]), 2])  # not the run's own noise stream
         h = _calibrate(kl, valid[i], n_null, allowed, rng)
         thr[i] = h
         s = np.einsum("kp,p,kp->k", mu, inv, residual[i]) - kl

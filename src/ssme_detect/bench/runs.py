@@ -5,7 +5,7 @@ noise-free trajectory of a fault-free run depends on the profile and the loop al
 noise seed changes only the sensor noise. A fault-free set of one condition is therefore
 one noise-free integration plus the sensor model applied with each seed, which is exactly
 what :func:`~ssme_detect.engine.simulate_batch` produces run by run (checked in
-``tests/bench/test_runs.py``); thousands of engine-hours cost seconds.
+``tests/bench/test_campaign_runs.py``); thousands of engine-hours cost seconds.
 
 A fault run is integrated in full. Its *binding* sample is where the fault starts to act:
 the onset for most modes, the first sample at which the command in force passes the

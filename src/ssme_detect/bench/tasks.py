@@ -41,22 +41,27 @@ class ConditionRuns:
     """A condition's noise-free fault-free trajectory, its fault runs and a pilot set."""
 
     condition: Condition
+    index: int
     truth: np.ndarray
     faults: RunArrays | None
     pilot: RunArrays
 
 
 def simulate_condition(
-    cond: Condition, cases: Sequence[BenchCase], settings: CampaignSettings, n_pilot: int
+    cond: Condition,
+    index: int,
+    cases: Sequence[BenchCase],
+    settings: CampaignSettings,
+    n_pilot: int,
 ) -> ConditionRuns:
     """Integrate the condition's fault-free run and its fault runs; draw the pilot runs
     (the first ``n_pilot`` calibration seeds) that the designs are fitted on."""
     with _one_thread():
         truth = nominal_truth(cond, settings)
         faults = fault_runs(cond, cases, settings, truth) if cases else None
-        seeds = nominal_seeds(settings, "calibration")[:n_pilot]
+        seeds = nominal_seeds(settings, "calibration", index)[:n_pilot]
         pilot = nominal_runs(cond, settings, seeds, truth)
-    return ConditionRuns(cond, truth, faults, pilot)
+    return ConditionRuns(cond, index, truth, faults, pilot)
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +80,7 @@ def _hours(src: np.ndarray, dt: float) -> float:
 
 def calibrate_condition(
     cond: Condition,
+    index: int,
     truth: np.ndarray,
     settings: CampaignSettings,
     models: SourceModels,
@@ -83,7 +89,8 @@ def calibrate_condition(
 ) -> CalibrationPart:
     """Unrestarted maxima of every design on the condition's calibration runs."""
     with _one_thread():
-        runs = nominal_runs(cond, settings, nominal_seeds(settings, "calibration"), truth)
+        seeds = nominal_seeds(settings, "calibration", index)
+        runs = nominal_runs(cond, settings, seeds, truth)
         src = residual_sources(runs, models, settings.dt, settings.burn_in_s)
         k = allowed_alarms(settings.target_per_hour, total_hours)
         maxima, cand = {}, {}
@@ -129,7 +136,7 @@ def _fault_stats(
         early[i] = int(np.sum(idx < b))
         after = idx[idx >= b]
         first[i] = int(after[0]) if after.size else -1
-        window = slice(b, b + horizon)
+        window = slice(b, b + horizon + 1)  # a delay of exactly the horizon counts
         seg = np.where(stat.skipped[i, window], -np.inf, stat.statistic[i, window])
         score[i] = float(seg.max()) if seg.size else np.nan
     return first, early, score
@@ -137,6 +144,7 @@ def _fault_stats(
 
 def evaluate_condition(
     cond: Condition,
+    index: int,
     truth: np.ndarray,
     faults: RunArrays | None,
     cases: Sequence[BenchCase],
@@ -148,7 +156,7 @@ def evaluate_condition(
 ) -> EvaluationPart:
     """False alarms on the counting runs and detections on the fault runs."""
     with _one_thread():
-        runs = nominal_runs(cond, settings, nominal_seeds(settings, "counting"), truth)
+        runs = nominal_runs(cond, settings, nominal_seeds(settings, "counting", index), truth)
         src = residual_sources(runs, models, settings.dt, settings.burn_in_s)
         alarms, nominal_scores = {}, {}
         for d in designs:

@@ -6,15 +6,14 @@ threshold is the smallest :math:`h` at which the detector, restarted after each 
 fires at most :math:`k` times over the calibration runs (the rule of
 :func:`~ssme_detect.detect.calibrate.calibrate_rate`).
 
-Every benchmarked statistic restarts to its initial value, and the recursions are
-monotone in their state, so the statistic after a restart never exceeds the
-statistic of the same run without restarts (CUSUM: :math:`0 \le g`; GLR: a maximum
-over fewer candidate onsets; SPRT: a reset from above the boundary to 0; memoryless
-tests: no state). A run can therefore alarm at :math:`h` only if its *unrestarted*
-maximum :math:`M_i` reaches :math:`h`. Let :math:`M_{(k+1)}` be the :math:`(k+1)`-th
-largest maximum: below it more than :math:`k` runs alarm, so :math:`h > M_{(k+1)}`,
-and only the runs with :math:`M_i \ge M_{(k+1)}` (at most :math:`k + 1` plus ties)
-can alarm at any admissible :math:`h`. The bisection runs on those few runs alone, and
+A detector restarted after each alarm and the same detector never restarted follow the
+same path up to the first alarm, and that first alarm comes when the statistic first
+reaches :math:`h`. A run can therefore alarm at :math:`h` at all only if its
+*unrestarted* maximum :math:`M_i` reaches :math:`h`. Let :math:`M_{(k+1)}` be the
+:math:`(k+1)`-th largest maximum: at or below it more than :math:`k` runs alarm, so
+:math:`h > M_{(k+1)}`, and only the runs with :math:`M_i \ge M_{(k+1)}` (at most
+:math:`k + 1` plus ties) can alarm at any admissible :math:`h`. The bisection runs on
+those few runs alone, and
 its answer is that of a bisection over every run.
 """
 
