@@ -188,10 +188,13 @@ def _map(
     from joblib import Parallel, delayed
 
     task = bar.add_task(label, total=len(args)) if bar is not None else None
-    out = Parallel(n_jobs=n_jobs)(delayed(fn)(*a) for a in args)
-    if bar is not None:
-        bar.update(task, completed=len(args))
-    return list(out)
+    out = []
+    # results arrive in submission order, one per condition, as the workers finish them
+    for r in Parallel(n_jobs=n_jobs, return_as="generator")(delayed(fn)(*a) for a in args):
+        out.append(r)
+        if bar is not None:
+            bar.advance(task)
+    return out
 
 
 def _noise_var(level: float) -> np.ndarray:
@@ -216,6 +219,14 @@ def _mode_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
     groups: dict[str, list[int]] = {}
     for c in cases:
         groups.setdefault(c.label, []).append(c.index)
+    return {k: np.array(v) for k, v in groups.items()}
+
+
+def _loop_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
+    groups: dict[str, list[int]] = {}
+    for c in cases:
+        if c.is_stuck:
+            groups.setdefault(f"stuck/{c.condition.mode}", []).append(c.index)
     return {k: np.array(v) for k, v in groups.items()}
 
 
@@ -256,14 +267,23 @@ def _score(
     both = binds & np.isfinite(delay) & np.isfinite(oracle_delay)
     bound = float(np.median(oracle_delay[both])) if both.any() else math.nan
     ratio = float(np.median(delay[both])) / bound if both.any() and bound > 0 else math.nan
-    by_sev = {
-        k: g
-        for k, idx in _severity_groups(cases).items()
-        if (g := _group_summary(delay, binds, idx)) is not None
-    }
+    by_sev = {}
+    for k, idx in _severity_groups(cases).items():
+        g = _group_summary(delay, binds, idx)
+        if g is None:
+            continue
+        # medians over each one's own detections differ in which runs they cover (the
+        # oracle detects more of the faintest faults): compare on the runs both detect
+        pair = idx[both[idx]]
+        g["delay_to_bound"] = (
+            float(np.median(delay[pair]) / np.median(oracle_delay[pair]))
+            if pair.size and np.median(oracle_delay[pair]) > 0
+            else None
+        )
+        by_sev[k] = g
     by_mode = {
         k: g
-        for k, idx in _mode_groups(cases).items()
+        for k, idx in [*_mode_groups(cases).items(), *_loop_groups(cases).items()]
         if (g := _group_summary(delay, binds, idx)) is not None
     }
     score = DetectorScore(
@@ -415,7 +435,7 @@ def run_benchmark(
     oracle = {
         "by_mode": {
             k: g
-            for k, idx in _mode_groups(cases).items()
+            for k, idx in [*_mode_groups(cases).items(), *_loop_groups(cases).items()]
             if (g := _group_summary(o_delay, binds, idx)) is not None
         },
         "by_severity": {

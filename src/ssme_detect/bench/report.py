@@ -52,7 +52,9 @@ def markdown_table(doc: Mapping[str, Any]) -> str:
         "(for reference only, not a measurement): median "
         f"{_f(o['asymptotic_median_delay_s'], '{:.3f}')} s.",
         "",
-        "Median delay [s] per stuck-valve deficit:",
+        "Median delay [s] per stuck-valve deficit, over the runs each detects (missed share "
+        "in brackets; the oracle detects more of the faintest faults, so compare with it by "
+        "`delay_to_bound`, paired on the runs both detect, in the JSON's `by_severity`):",
         "",
     ]
     sev_keys = sorted(
@@ -64,7 +66,12 @@ def markdown_table(doc: Mapping[str, Any]) -> str:
     rows = [(f"`{n}`", d["by_severity"]) for n, d in doc["detectors"].items()]
     rows.append(("oracle", o["by_severity"]))
     for name, groups in rows:
-        cells = [_f(groups.get(k, {}).get("median_delay_s")) for k in sev_keys]
+        cells = []
+        for k in sev_keys:
+            g = groups.get(k)
+            cells.append(
+                "-" if g is None else f"{_f(g['median_delay_s'])} ({g['missed_rate']:.0%})"
+            )
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     iso, sev = doc["isolation"], doc["severity"]
     lines += [
@@ -112,23 +119,29 @@ def _plot_delays(result: BenchmarkResult, path: Path) -> Path:
     stuck = [c for c in result.cases if c["label"].endswith("-stuck") and c["bind_s"] is not None]
     sev = sorted({c["severity"] for c in stuck})
     shown = ["np/dy2", "chi2/dy2", "cusum/dy2", "glr/dy2", "glr/kalman", "redline", "cmd-vs-pos"]
-    fig, ax = plt.subplots(figsize=(7.5, 4.6), constrained_layout=True)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.6), constrained_layout=True)
     for name in [*shown, "oracle"]:
         if name not in result.delays:
             continue
-        med = []
+        med, miss = [], []
         for s in sev:
             d = [result.delays[name][c["index"]] for c in stuck if c["severity"] == s]
             hit = [x for x in d if x is not None]
             med.append(np.median(hit) if hit else np.nan)
+            miss.append(1.0 - len(hit) / len(d))
         style = {"color": "k", "lw": 2.0, "ls": "--"} if name == "oracle" else {"lw": 1.2}
         ax.plot(sev, med, marker="o", ms=3, label=name, **style)
+        bx.plot(sev, miss, marker="o", ms=3, label=name, **style)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("stuck-valve deficit [deg]")
-    ax.set_ylabel("median detection delay from binding [s]")
+    ax.set_ylabel("median delay from binding, detected runs [s]")
     ax.set_title("delay against severity (stuck OPOV and FPOV, every condition)", fontsize=9)
-    ax.grid(alpha=0.3, which="both")
+    bx.set_xscale("log")
+    bx.set_ylabel("missed share")
+    bx.set_title("missed within the horizon", fontsize=9)
+    for a in (ax, bx):
+        a.set_xlabel("stuck-valve deficit [deg]")
+        a.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
     out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
     plt.close(fig)
