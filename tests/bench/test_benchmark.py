@@ -65,9 +65,14 @@ def test_large_faults_are_caught_and_the_oracle_bounds_the_delays(tiny: dict) ->
         assert big["missed_rate"] == 0.0
     o = tiny["oracle"]
     assert o["missed_rate"] <= min(d["missed_rate"] for d in tiny["detectors"].values())
-    # the oracle knows signature and timing: no detector's median beats it on shared runs
-    ratios = [d["delay_to_bound"] for d in tiny["detectors"].values() if d["delay_to_bound"]]
-    assert ratios
+    # the oracle knows signature and timing: on the replays (nominal commands, so the
+    # outputs carry all the information) no output-reading detector beats it on shared runs
+    ratios = [
+        d["by_mode"]["stuck/replay"]["delay_to_bound"]
+        for name, d in tiny["detectors"].items()
+        if name != "cmd-vs-pos" and d["by_mode"]["stuck/replay"]["delay_to_bound"] is not None
+    ]
+    assert len(ratios) >= 10
     assert min(ratios) >= 1.0
 
 

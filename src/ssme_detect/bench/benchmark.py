@@ -230,13 +230,23 @@ def _loop_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
     return {k: np.array(v) for k, v in groups.items()}
 
 
-def _group_summary(delay: np.ndarray, binds: np.ndarray, idx: np.ndarray) -> dict[str, Any] | None:
+def _group_summary(
+    delay: np.ndarray, binds: np.ndarray, idx: np.ndarray, oracle: np.ndarray | None = None
+) -> dict[str, Any] | None:
+    """Delays of the runs ``idx`` that bind; with the oracle's delays, also
+    ``delay_to_bound`` on the runs both detect (medians over each one's own detections
+    cover different runs: the oracle detects more of the faintest faults)."""
     idx = idx[binds[idx]]
     if not idx.size:
         return None
     s = summarise_delays(delay[idx])
-    return {"n": s.n, "median_delay_s": s.median_s, "p95_delay_s": s.p95_s,
-            "missed_rate": s.missed_rate}  # fmt: skip
+    out: dict[str, Any] = {"n": s.n, "median_delay_s": s.median_s, "p95_delay_s": s.p95_s,
+                           "missed_rate": s.missed_rate}  # fmt: skip
+    if oracle is not None:
+        pair = idx[np.isfinite(delay[idx]) & np.isfinite(oracle[idx])]
+        ref = float(np.median(oracle[pair])) if pair.size else 0.0
+        out["delay_to_bound"] = float(np.median(delay[pair])) / ref if ref > 0 else None
+    return out
 
 
 def _score(
@@ -267,24 +277,15 @@ def _score(
     both = binds & np.isfinite(delay) & np.isfinite(oracle_delay)
     bound = float(np.median(oracle_delay[both])) if both.any() else math.nan
     ratio = float(np.median(delay[both])) / bound if both.any() and bound > 0 else math.nan
-    by_sev = {}
-    for k, idx in _severity_groups(cases).items():
-        g = _group_summary(delay, binds, idx)
-        if g is None:
-            continue
-        # medians over each one's own detections differ in which runs they cover (the
-        # oracle detects more of the faintest faults): compare on the runs both detect
-        pair = idx[both[idx]]
-        g["delay_to_bound"] = (
-            float(np.median(delay[pair]) / np.median(oracle_delay[pair]))
-            if pair.size and np.median(oracle_delay[pair]) > 0
-            else None
-        )
-        by_sev[k] = g
+    by_sev = {
+        k: g
+        for k, idx in _severity_groups(cases).items()
+        if (g := _group_summary(delay, binds, idx, oracle_delay)) is not None
+    }
     by_mode = {
         k: g
         for k, idx in [*_mode_groups(cases).items(), *_loop_groups(cases).items()]
-        if (g := _group_summary(delay, binds, idx)) is not None
+        if (g := _group_summary(delay, binds, idx, oracle_delay)) is not None
     }
     score = DetectorScore(
         far_per_hour=rate.per_hour,
