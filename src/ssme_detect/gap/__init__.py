@@ -1,0 +1,21 @@
+"""Diagnosing the sim-to-real gap: intake of real data, alignment, where the mismatch lies.
+
+In progress (issue 7): :mod:`~ssme_detect.gap.intake` (files, names, units, the model's
+grid, dropouts), :mod:`~ssme_detect.gap.units`, :mod:`~ssme_detect.gap.align` (time
+alignment by cross-correlation).
+"""
+
+from .align import Alignment, align_runs, estimate_lag
+from .intake import RealRuns, read_runs, resample
+from .units import UNITS, convert
+
+__all__ = [
+    "UNITS",
+    "Alignment",
+    "RealRuns",
+    "align_runs",
+    "convert",
+    "estimate_lag",
+    "read_runs",
+    "resample",
+]

@@ -1,0 +1,251 @@
+r"""Intake of real test data: files, column names, units, the model's sample grid, dropouts.
+
+Real runs come as CSV files (one run per file, or a folder of them) or as one Parquet
+file with a ``run`` column; each holds ``t_s`` and the input and output columns.
+:func:`read_runs` renames columns (``rename``), converts units (``units``, see
+:mod:`~ssme_detect.gap.units`), and resamples every run onto the model's grid
+:math:`t_k = k\,\Delta t` from the run's first sample, by linear interpolation between
+valid samples. A grid point is a *dropout* (NaN) where the nearest valid samples on
+either side are more than ``max_gap_s`` apart (by default 2.5 of the run's median
+sample interval), or the value there is missing; an input dropout is held at its last
+value (the commands keep acting), an output dropout stays NaN and is left out of every
+statistic. Runs of different lengths are padded with NaN to the longest.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validate import check_positive
+from ..errors import ConfigError, DataError, describe
+from .units import convert
+
+__all__ = ["RealRuns", "read_runs", "resample"]
+
+
+@dataclass(frozen=True, eq=False)
+class RealRuns:
+    """Runs on a common grid.
+
+    Attributes
+    ----------
+    names
+        A name per run (file stem, or the ``run`` value).
+    t_s
+        Grid ``(N,)`` [s], from 0.
+    u, y
+        Inputs ``(R, N, m)`` and outputs ``(R, N, p)``; NaN marks a missing output sample
+        (inputs are held over dropouts) and the padding after a short run.
+    inputs, outputs
+        Column names.
+    report
+        Per run: original sample count and median interval, the dropouts, units applied.
+    """
+
+    names: tuple[str, ...]
+    t_s: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    report: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def dt(self) -> float:
+        """Sample interval [s]."""
+        return float(self.t_s[1] - self.t_s[0])
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs."""
+        return int(self.u.shape[0])
+
+    def subset(self, idx: Sequence[int]) -> RealRuns:
+        """The runs ``idx``."""
+        i = list(idx)
+        return RealRuns(
+            tuple(self.names[j] for j in i),
+            self.t_s,
+            self.u[i],
+            self.y[i],
+            self.inputs,
+            self.outputs,
+            [self.report[j] for j in i] if self.report else [],
+        )
+
+
+def resample(
+    t: np.ndarray, x: np.ndarray, dt: float, max_gap_s: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Resample ``x`` ``(n, c)`` sampled at ``t`` onto ``k dt`` from ``t[0]``.
+
+    Returns the grid (from 0) and the values ``(N, c)``, NaN at dropouts (see the module).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)):
+        raise DataError(f"t_s must hold at least 2 finite times; got {describe(t)}")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise DataError(f"t_s must increase strictly; it does not at row {k + 1} ({t[k + 1]!r})")
+    step = float(np.median(np.diff(t)))
+    gap = 2.5 * step if max_gap_s is None else check_positive("max_gap_s", max_gap_s)
+    span = t[-1] - t[0]
+    grid = np.arange(int(np.floor(span / dt + 1e-9)) + 1) * dt
+    tt = t - t[0]
+    out = np.full((grid.size, x.shape[1]), np.nan)
+    for j in range(x.shape[1]):
+        ok = np.isfinite(x[:, j])
+        if ok.sum() < 2:
+            continue
+        tv, xv = tt[ok], x[ok, j]
+        vals = np.interp(grid, tv, xv)
+        # the valid samples around each grid point: a dropout if they are too far apart
+        right = np.clip(np.searchsorted(tv, grid, side="left"), 0, tv.size - 1)
+        left = np.clip(right - 1, 0, tv.size - 1)
+        exact = np.abs(tv[right] - grid) <= 1e-9 * max(1.0, span)
+        wide = (tv[right] - tv[left]) > gap + 1e-12
+        vals[wide & ~exact] = np.nan
+        out[:, j] = vals
+    return grid, out
+
+
+def _hold(u: np.ndarray) -> tuple[np.ndarray, int]:
+    """Inputs held over their dropouts (forward, then backward at the start)."""
+    out = u.copy()
+    n_missing = int(np.isnan(out).sum())
+    for j in range(out.shape[1]):
+        col = out[:, j]
+        ok = np.isfinite(col)
+        if not ok.any():
+            raise DataError(f"input column {j} holds no valid sample")
+        idx = np.where(ok, np.arange(col.size), 0)
+        np.maximum.accumulate(idx, out=idx)
+        col = col[idx]
+        first = int(np.argmax(ok))
+        col[:first] = col[first]
+        out[:, j] = col
+    return out, n_missing
+
+
+def _frames(path: Path, run_column: str) -> list[tuple[str, Any]]:
+    import pandas as pd
+
+    if path.is_dir():
+        files = sorted(path.glob("*.csv"))
+        if not files:
+            raise DataError(f"the folder {str(path)!r} holds no .csv file")
+        return [(f.stem, pd.read_csv(f)) for f in files]
+    if not path.exists():
+        raise DataError(f"real data {str(path)!r} does not exist")
+    if path.suffix == ".csv":
+        return [(path.stem, pd.read_csv(path))]
+    if path.suffix in (".parquet", ".pq"):
+        df = pd.read_parquet(path)
+        if run_column not in df.columns:
+            raise DataError(
+                f"a Parquet file needs a {run_column!r} column naming each row's run; columns "
+                f"are {list(df.columns)}"
+            )
+        return [
+            (str(k), g.drop(columns=[run_column])) for k, g in df.groupby(run_column, sort=True)
+        ]
+    raise DataError(f"real data must be a .csv, a folder of them, or a .parquet; got {str(path)!r}")
+
+
+def read_runs(
+    path: str | Path,
+    *,
+    inputs: Sequence[str],
+    outputs: Sequence[str],
+    dt: float,
+    rename: Mapping[str, str] | None = None,
+    units: Mapping[str, tuple[str, str]] | None = None,
+    run_column: str = "run",
+    max_gap_s: float | None = None,
+) -> RealRuns:
+    """Read real runs and put them on the model's grid (see the module notes).
+
+    Parameters
+    ----------
+    path
+        A CSV file, a folder of CSV files, or a Parquet file with a ``run_column``.
+    inputs, outputs
+        The input and output columns (after ``rename``).
+    dt
+        The model's sample interval [s].
+    rename
+        ``{name in the file: name to use}``.
+    units
+        ``{column: (unit in the file, unit of the model)}``, e.g.
+        ``{"pc_psia": ("kPa", "psia")}``; ``t_s`` may be given in ``ms``.
+    run_column
+        The run column of a Parquet file.
+    max_gap_s
+        Longest gap between valid samples that is interpolated over [s].
+    """
+    dt = check_positive("dt", dt)
+    ins, outs = tuple(inputs), tuple(outputs)
+    if not ins or not outs:
+        raise ConfigError(f"inputs and outputs must name columns; got {ins} and {outs}")
+    if set(ins) & set(outs):
+        raise ConfigError(
+            f"a column cannot be both input and output: {sorted(set(ins) & set(outs))}"
+        )
+    mapping = dict(rename or {})
+    conv = dict(units or {})
+    names, grids, us, ys, report = [], [], [], [], []
+    for name, df in _frames(Path(path), run_column):
+        df = df.rename(columns=mapping)
+        need = ["t_s", *ins, *outs]
+        missing = [c for c in need if c not in df.columns]
+        if missing:
+            raise DataError(
+                f"run {name!r} lacks columns {missing}; it has {list(df.columns)} (use rename "
+                "to map names)"
+            )
+        try:
+            arr = df[need].to_numpy(dtype=np.float64)
+        except (TypeError, ValueError):
+            raise DataError(f"run {name!r}: columns {need} must be numeric") from None
+        applied = {}
+        for col, pair in conv.items():
+            if col not in need:
+                raise ConfigError(f"units names column {col!r}, which is not among {need}")
+            if not (isinstance(pair, tuple | list) and len(pair) == 2):
+                raise ConfigError(f"units[{col!r}] must be (file unit, model unit); got {pair!r}")
+            j = need.index(col)
+            arr[:, j] = convert(arr[:, j], str(pair[0]), str(pair[1]))
+            applied[col] = f"{pair[0]} -> {pair[1]}"
+        grid, vals = resample(arr[:, 0], arr[:, 1:], dt, max_gap_s)
+        u, n_held = _hold(vals[:, : len(ins)])
+        y = vals[:, len(ins) :]
+        names.append(name)
+        grids.append(grid)
+        us.append(u)
+        ys.append(y)
+        report.append(
+            {
+                "run": name,
+                "samples_in": int(arr.shape[0]),
+                "dt_in_s": float(np.median(np.diff(arr[:, 0]))),
+                "samples": int(grid.size),
+                "output_dropouts": int(np.isnan(y).sum()),
+                "input_dropouts_held": n_held,
+                "units": applied,
+            }
+        )
+    n = max(g.size for g in grids)
+    r = len(names)
+    u_all = np.full((r, n, len(ins)), np.nan)
+    y_all = np.full((r, n, len(outs)), np.nan)
+    for i in range(r):
+        k = grids[i].size
+        u_all[i, :k], y_all[i, :k] = us[i], ys[i]
+        u_all[i, k:] = us[i][-1]  # padding: the last command holds; its outputs are NaN
+    return RealRuns(tuple(names), np.arange(n) * dt, u_all, y_all, ins, outs, report)
