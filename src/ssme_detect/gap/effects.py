@@ -1,0 +1,190 @@
+r"""The library of candidate unmodelled effects, each with a physical parameter and a name.
+
+An effect modifies the simulator: a *sensor* effect acts on one simulated output channel
+(it can be tested on paired simulated files), an *actuator* effect on one input before
+the simulator (it needs a simulator that can be re-run), a *process* effect on the
+process itself (it needs the engine model, or acts on an output's range). Each has one
+parameter :math:`\theta` with physical units and bounds; :math:`\theta_0` (the null
+value) leaves the simulator unchanged.
+
+Sensor (channel :math:`y`):
+
+- ``sensor-lag`` :math:`\tau` [s]: :math:`y'(k) = y'(k-1) + a\,(y(k) - y'(k-1))`,
+  :math:`a = 1 - e^{-\Delta t/\tau}`;
+- ``delay`` :math:`d` [s]: :math:`y'(t) = y(t - d)` (linear interpolation);
+- ``sensor-bias`` :math:`b` [channel units]: :math:`y' = y + b`;
+- ``sensor-drift`` :math:`r` [units/s]: :math:`y' = y + r\,t`;
+- ``sensor-gain`` :math:`g` [-]: :math:`y' = (1 + g)\,y`;
+- ``noise`` :math:`\sigma` [units]: extra white noise; the prediction is unchanged, the
+  likelihood sees the larger variance.
+
+Actuator (input :math:`u`):
+
+- ``actuator-lag`` :math:`\tau` [s]: first-order lag of the input;
+- ``actuator-deadband`` :math:`w` [input units]: the servo ignores command changes
+  within :math:`\pm w` of its position, then goes to the command;
+- ``actuator-backlash`` :math:`w`: play of width :math:`w`: the output follows the input
+  :math:`w/2` behind it in the direction of motion, and holds over each reversal;
+- ``actuator-rate-limit`` :math:`r` [units/s]: :math:`|\dot u'| \le r`.
+
+Process:
+
+- ``valve-characteristic`` :math:`k` [-]: the input's effect scaled about its run mean,
+  :math:`u' = \bar u + (1 + k)(u - \bar u)` (a steeper or flatter flow characteristic);
+- ``turbine-efficiency`` :math:`\eta` [fraction]: an HPFTP turbine efficiency loss
+  (engine model only);
+- ``inlet-pressure`` :math:`\Delta p` [psia]: the pump inlet pressures offset (engine
+  model only);
+- ``saturation`` :math:`s` [channel units]: the channel clipped at :math:`s` below its
+  simulated maximum, :math:`y' = \min(y, \max y - s)`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from .align import shift
+
+__all__ = ["EFFECTS", "Effect", "effect"]
+
+Apply = Callable[[np.ndarray, float, float], np.ndarray]
+
+
+def _lag(x: np.ndarray, tau: float, dt: float) -> np.ndarray:
+    if tau <= 0:
+        return x.copy()
+    a = 1.0 - math.exp(-dt / tau)
+    out = np.empty_like(x)
+    out[0] = x[0]
+    for k in range(1, x.shape[0]):
+        out[k] = out[k - 1] + a * (x[k] - out[k - 1])
+    return out
+
+
+def _delay(x: np.ndarray, d: float, dt: float) -> np.ndarray:
+    y = shift(x[:, None], d / dt)[:, 0]
+    return np.where(np.isfinite(y), y, x[0])
+
+
+def _play(x: np.ndarray, w: float, dt: float) -> np.ndarray:
+    if w <= 0:
+        return x.copy()
+    out = np.empty_like(x)
+    out[0] = x[0]
+    half = 0.5 * w
+    for k in range(1, x.shape[0]):
+        out[k] = min(max(out[k - 1], x[k] - half), x[k] + half)
+    return out
+
+
+def _deadband(x: np.ndarray, w: float, dt: float) -> np.ndarray:
+    if w <= 0:
+        return x.copy()
+    out = np.empty_like(x)
+    out[0] = x[0]
+    for k in range(1, x.shape[0]):
+        # the servo ignores command changes within the band, then goes to the command
+        out[k] = out[k - 1] if abs(x[k] - out[k - 1]) <= w else x[k]
+    return out
+
+
+def _rate(x: np.ndarray, r: float, dt: float) -> np.ndarray:
+    if not math.isfinite(r) or r <= 0:
+        return x.copy()
+    out = np.empty_like(x)
+    out[0] = x[0]
+    step = r * dt
+    for k in range(1, x.shape[0]):
+        out[k] = out[k - 1] + min(max(x[k] - out[k - 1], -step), step)
+    return out
+
+
+def _char(x: np.ndarray, k: float, dt: float) -> np.ndarray:
+    m = float(np.nanmean(x))
+    return m + (1.0 + k) * (x - m)
+
+
+def _sat(x: np.ndarray, s: float, dt: float) -> np.ndarray:
+    return np.minimum(x, np.nanmax(x) - max(s, 0.0))
+
+
+@dataclass(frozen=True)
+class Effect:
+    """A candidate effect.
+
+    Attributes
+    ----------
+    name
+        The fixed name.
+    kind
+        ``"sensor"``, ``"actuator"`` or ``"process"``.
+    acts_on
+        ``"output"``, ``"input"`` or ``"engine"`` (needs the engine model).
+    parameter, unit
+        The parameter's name and unit.
+    null
+        The parameter value that leaves the simulator unchanged.
+    bounds
+        A function of the channel's scale (its standard deviation, or the input's range)
+        and the sample interval giving the search interval ``(lo, hi)``.
+    apply
+        ``apply(x, theta, dt)`` on one channel ``(N,)`` (None for engine effects).
+    """
+
+    name: str
+    kind: str
+    acts_on: str
+    parameter: str
+    unit: str
+    null: float
+    bounds: Callable[[float, float], tuple[float, float]]
+    apply: Apply | None
+
+
+EFFECTS: dict[str, Effect] = {
+    e.name: e
+    for e in (
+        Effect("sensor-lag", "sensor", "output", "tau", "s", 0.0,
+               lambda s, dt: (0.0, 50 * dt), _lag),
+        Effect("delay", "sensor", "output", "delay", "s", 0.0,
+               lambda s, dt: (0.0, 25 * dt), _delay),
+        Effect("sensor-bias", "sensor", "output", "bias", "channel units", 0.0,
+               lambda s, dt: (-5 * s, 5 * s), lambda x, b, dt: x + b),
+        Effect("sensor-drift", "sensor", "output", "rate", "channel units/s", 0.0,
+               lambda s, dt: (-s, s),
+               lambda x, r, dt: x + r * dt * np.arange(x.shape[0])),
+        Effect("sensor-gain", "sensor", "output", "gain", "-", 0.0,
+               lambda s, dt: (-0.1, 0.1), lambda x, g, dt: (1.0 + g) * x),
+        Effect("noise", "sensor", "output", "sigma", "channel units", 0.0,
+               lambda s, dt: (0.0, 5 * s), None),
+        Effect("actuator-lag", "actuator", "input", "tau", "s", 0.0,
+               lambda s, dt: (0.0, 50 * dt), _lag),
+        Effect("actuator-deadband", "actuator", "input", "width", "input units", 0.0,
+               lambda s, dt: (0.0, 0.2 * s), _deadband),
+        Effect("actuator-backlash", "actuator", "input", "width", "input units", 0.0,
+               lambda s, dt: (0.0, 0.2 * s), _play),
+        Effect("actuator-rate-limit", "actuator", "input", "rate", "input units/s", math.inf,
+               lambda s, dt: (0.2 * s, 20 * s), _rate),
+        Effect("valve-characteristic", "process", "input", "slope change", "-", 0.0,
+               lambda s, dt: (-0.3, 0.3), _char),
+        Effect("turbine-efficiency", "process", "engine", "loss", "fraction", 0.0,
+               lambda s, dt: (0.0, 0.1), None),
+        Effect("inlet-pressure", "process", "engine", "offset", "psia", 0.0,
+               lambda s, dt: (-20.0, 20.0), None),
+        Effect("saturation", "process", "output", "margin", "channel units", 0.0,
+               lambda s, dt: (0.0, 3 * s), _sat),
+    )
+}  # fmt: skip
+
+
+def effect(name: str) -> Effect:
+    """The effect called ``name``."""
+    try:
+        return EFFECTS[name]
+    except KeyError:
+        raise ConfigError(f"effect must be one of {sorted(EFFECTS)}; got {name!r}") from None

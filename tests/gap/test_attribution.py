@@ -1,0 +1,129 @@
+"""Which effect: hidden effects on simulated pairs are named, an alien one is not."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ssme_detect.engine import simulate
+from ssme_detect.engine.sensors import DEFAULT_NOISE
+from ssme_detect.gap.attribution import attribute, candidates
+from ssme_detect.gap.effects import EFFECTS, effect
+from ssme_detect.residuals import StateSpaceModel
+
+INPUTS = ("opov_cmd_deg", "fpov_cmd_deg")
+OUTPUTS = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")
+SIGMA = np.array([DEFAULT_NOISE[c] for c in OUTPUTS])
+DT = 0.04
+
+
+@pytest.fixture(scope="module")
+def runs():  # type: ignore[no-untyped-def]
+    """Noise-free paper-profile runs (u, y), six seeds of the same profile."""
+    out = [simulate("paper", noise="none", seed=i) for i in range(6)]
+    u = np.stack([r.select(list(INPUTS)) for r in out])
+    y = np.stack([r.select(list(OUTPUTS)) for r in out])
+    return u, y
+
+
+def _noisy(y: np.ndarray, seed: int) -> np.ndarray:
+    return y + SIGMA * np.random.default_rng(seed).standard_normal(y.shape)
+
+
+def _split(real, u, sim):  # type: ignore[no-untyped-def]
+    return (real[:4], u[:4], sim[:4]), (real[4:], u[4:], sim[4:])
+
+
+def test_library_has_the_named_effects() -> None:
+    names = {
+        "sensor-lag", "delay", "sensor-bias", "sensor-drift", "sensor-gain", "noise",
+        "actuator-lag", "actuator-deadband", "actuator-backlash", "actuator-rate-limit",
+        "valve-characteristic", "turbine-efficiency", "inlet-pressure", "saturation",
+    }  # fmt: skip
+    assert names <= set(EFFECTS)
+    x = np.r_[np.zeros(10), np.ones(30)]
+    for e in EFFECTS.values():  # the null value leaves a signal unchanged
+        if e.apply is not None:
+            np.testing.assert_allclose(e.apply(x, e.null, DT), x)
+    # deadband catches up with the command, backlash stays half its width behind
+    ramp = np.linspace(0.0, 1.0, 41)
+    assert effect("actuator-deadband").apply(ramp, 0.1, DT)[-1] == pytest.approx(1.0, abs=0.1)
+    assert effect("actuator-backlash").apply(ramp, 0.1, DT)[-1] == pytest.approx(0.95)
+
+
+@pytest.mark.parametrize(
+    ("name", "channel", "theta"),
+    [("sensor-lag", 0, 0.2), ("sensor-bias", 1, 0.03), ("delay", 2, 0.12)],
+)
+def test_a_hidden_sensor_effect_is_named(runs, name: str, channel: int, theta: float) -> None:  # type: ignore[no-untyped-def]
+    u, y = runs
+    hidden = y.copy()
+    for i in range(y.shape[0]):
+        hidden[i, :, channel] = effect(name).apply(y[i, :, channel], theta, DT)
+    real = _noisy(hidden, 1)
+    cands, untested = candidates(INPUTS, OUTPUTS, resimulate=False)
+    assert {
+        "effect": "actuator-lag",
+        "why": "acts on the inputs: needs a model to re-run",
+    } in untested
+    cal, held = _split(real, u, y)
+    noise = {j: float(s * s) for j, s in enumerate(SIGMA)}
+    att = attribute(cal, held, cands, DT, noise_var=noise)
+    truth = {"effect": name, "channel": OUTPUTS[channel]}
+    if att.verdict == "ambiguous":  # correct only if the truth is among the tied
+        assert truth in att.tied
+    else:
+        assert (att.verdict, att.verdict_channel) == (name, OUTPUTS[channel])
+    top = next(f for f in att.ranking if (f.effect, f.channel) == (name, OUTPUTS[channel]))
+    assert top.significant
+    assert top.params[effect(name).parameter] == pytest.approx(theta, rel=0.15)
+    assert top.shrink_ratio > 1.2
+
+
+def test_an_effect_outside_the_library_is_unexplained(runs) -> None:  # type: ignore[no-untyped-def]
+    u, y = runs
+    t = np.arange(y.shape[1]) * DT
+    hidden = y.copy()
+    hidden[:, :, 0] += 15.0 * np.sin(2 * np.pi * 3.0 * t)  # a 3 Hz oscillation of Pc
+    real = _noisy(hidden, 2)
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False)
+    cal, held = _split(real, u, y)
+    att = attribute(cal, held, cands, DT)
+    assert att.verdict == "unexplained"
+
+
+def test_an_actuator_lag_is_told_from_sensor_lags(runs, linked_model) -> None:  # type: ignore[no-untyped-def]
+    u, _ = runs
+    sched = np.broadcast_to(np.r_[100.0, 6.0], (*u.shape[:2], 2)).copy()
+
+    def sim(uu: np.ndarray) -> np.ndarray:
+        zeros = np.zeros((*uu.shape[:2], 4))
+        return StateSpaceModel(linked_model).run(uu, zeros, sched[: uu.shape[0]]).prediction
+
+    y = sim(u)
+    lagged = u.copy()
+    for i in range(u.shape[0]):
+        lagged[i, :, 0] = effect("actuator-lag").apply(u[i, :, 0], 0.15, DT)
+    real = _noisy(sim(lagged), 3)
+    cands, untested = candidates(INPUTS, OUTPUTS, resimulate=True)
+    assert not [x for x in untested if x["effect"] == "actuator-lag"]
+    cal, held = _split(real, u, y)
+    att = attribute(cal, held, cands, DT, simulate=sim)
+    assert att.verdict == "actuator-lag"
+    assert att.verdict_channel == "opov_cmd_deg"
+
+
+def test_extra_white_noise_is_named_noise_and_shrinks_nothing(runs) -> None:  # type: ignore[no-untyped-def]
+    u, y = runs
+    real = _noisy(y, 4)
+    real[..., 0] += SIGMA[0] * np.random.default_rng(8).standard_normal(real.shape[:2])
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False)
+    cal, held = _split(real, u, y)
+    noise = {j: float(s * s) for j, s in enumerate(SIGMA)}
+    att = attribute(cal, held, cands, DT, noise_var=noise)
+    assert (att.verdict, att.verdict_channel) == ("noise", "pc_psia")
+    top = att.ranking[0]
+    # the extra sigma equals the sensor's own: sqrt(rho - 1) sigma0 with rho about 2; from
+    # 800 samples rho has se 2 sqrt(2/800) = 0.1, so sigma is within 5 % (1 se)
+    assert top.params["sigma"] == pytest.approx(SIGMA[0], rel=0.1)
+    assert top.shrink_ratio == 1.0
