@@ -127,3 +127,20 @@ def test_extra_white_noise_is_named_noise_and_shrinks_nothing(runs) -> None:  # 
     # 800 samples rho has se 2 sqrt(2/800) = 0.1, so sigma is within 5 % (1 se)
     assert top.params["sigma"] == pytest.approx(SIGMA[0], rel=0.1)
     assert top.shrink_ratio == 1.0
+
+
+def test_two_effects_are_found_as_a_pair(runs) -> None:  # type: ignore[no-untyped-def]
+    u, y = runs
+    hidden = y.copy()
+    for i in range(y.shape[0]):
+        hidden[i, :, 0] = effect("sensor-lag").apply(y[i, :, 0], 0.2, DT)
+        hidden[i, :, 1] = y[i, :, 1] + 0.05  # and a bias on MR
+    real = _noisy(hidden, 6)
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False)
+    cal, held = _split(real, u, y)
+    att = attribute(cal, held, cands, DT)
+    assert att.pair is not None
+    found = {(e["effect"], e["channel"]) for e in att.pair["effects"]}
+    assert ("sensor-lag", "pc_psia") in found
+    assert any(ch == "mr" for _, ch in found)  # bias or its gain twin on MR
+    assert att.pair["heldout_nrmse_pair"] < att.pair["heldout_nrmse_single"]

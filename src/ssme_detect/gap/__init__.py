@@ -3,7 +3,7 @@
 In progress (issue 7): :mod:`~ssme_detect.gap.intake` (files, names, units, the model's
 grid, dropouts), :mod:`~ssme_detect.gap.units`, :mod:`~ssme_detect.gap.align` (time
 alignment by cross-correlation), :mod:`~ssme_detect.gap.where` (per channel, segment,
-region, frequency band; whiteness and cross-correlation) 
+region, frequency band; whiteness and cross-correlation)
 :mod:`~ssme_detect.gap.model_error` (the model-error model and its confidence region),
 :mod:`~ssme_detect.gap.effects` (the candidate library) and
 :mod:`~ssme_detect.gap.attribution` (fitting, ranking, the verdict).

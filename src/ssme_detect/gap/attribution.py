@@ -28,6 +28,11 @@ The verdict is the best significant candidate, ``"unexplained"`` when there is n
 best (listed in ``tied``). The ranking lists the significant candidates first, each
 group by decreasing evidence. Effects on inputs need a simulator that can be re-run; with
 paired files only they are reported as untested.
+
+A greedy search then covers pairs: with the verdict's effect at its fitted parameter,
+every other candidate is fitted on top of it; the best pair is reported (``pair``) when
+its evidence beats the single effect's by ``threshold`` more (the second parameter must
+earn its :math:`\ln n`) and it shrinks the held-out gap by ``min_shrink`` more.
 """
 
 from __future__ import annotations
@@ -85,6 +90,7 @@ class Attribution:
     verdict_channel: str | None
     tied: list[dict[str, str]]
     untested: list[dict[str, str]] = field(default_factory=list)
+    pair: dict[str, Any] | None = None
 
 
 def candidates(
@@ -127,20 +133,28 @@ def _predict(
     y_sim: np.ndarray,
     dt: float,
     simulate: Simulator | None,
+    fixed: Sequence[tuple[Candidate, float]] = (),
 ) -> np.ndarray:
-    e = c.effect
-    if e.apply is None:  # noise: no change of the prediction
-        return y_sim
-    if e.acts_on == "output":
+    """The simulator's prediction with ``c`` at ``theta`` on top of the ``fixed`` effects:
+    input effects act first (then the simulator runs once), output effects after, in
+    order."""
+    steps = [*fixed, (c, theta)]
+    inputs = [(k, t) for k, t in steps if k.effect.acts_on == "input"]
+    if inputs:
+        assert simulate is not None
+        uu = u.copy()
+        for k, t in inputs:
+            assert k.effect.apply is not None
+            for i in range(uu.shape[0]):
+                uu[i, :, k.index] = k.effect.apply(uu[i, :, k.index], t, dt)
+        out = simulate(uu)
+    else:
         out = y_sim.copy()
-        for i in range(out.shape[0]):
-            out[i, :, c.index] = e.apply(y_sim[i, :, c.index], theta, dt)
-        return out
-    assert simulate is not None
-    uu = u.copy()
-    for i in range(uu.shape[0]):
-        uu[i, :, c.index] = e.apply(u[i, :, c.index], theta, dt)
-    return simulate(uu)
+    for k, t in steps:
+        if k.effect.acts_on == "output" and k.effect.apply is not None:
+            for i in range(out.shape[0]):
+                out[i, :, k.index] = k.effect.apply(out[i, :, k.index], t, dt)
+    return out
 
 
 def _ljung_box_p(e: np.ndarray, lags: int = 25) -> float:
@@ -179,11 +193,12 @@ def _fit_theta(
     weights: np.ndarray,
     simulate: Simulator | None,
     n_grid: int,
+    fixed: Sequence[tuple[Candidate, float]] = (),
 ) -> float:
     lo, hi = c.effect.bounds(_scale(c, u, y_sim), dt)
 
     def cost(theta: float) -> float:
-        rss, _ = _rss(real, _predict(c, theta, u, y_sim, dt, simulate))
+        rss, _ = _rss(real, _predict(c, theta, u, y_sim, dt, simulate, fixed))
         return float(np.sum(rss * weights))
 
     grid = np.linspace(lo, hi, n_grid)
@@ -195,6 +210,61 @@ def _fit_theta(
     res = minimize_scalar(cost, bounds=(float(a), float(b)), method="bounded",
                           options={"xatol": 1e-6 * max(abs(hi - lo), 1e-12)})  # fmt: skip
     return float(res.x) if res.fun <= costs[k] else float(grid[k])
+
+
+def _pair(
+    best: tuple[Candidate, float, Fit],
+    cands: Sequence[Candidate],
+    cal: tuple[np.ndarray, np.ndarray, np.ndarray],
+    held: tuple[np.ndarray, np.ndarray, np.ndarray],
+    dt: float,
+    weights: np.ndarray,
+    bic0: float,
+    simulate: Simulator | None,
+    threshold: float,
+    min_shrink: float,
+    n_grid: int,
+) -> dict[str, Any] | None:
+    """The greedy second effect on top of the best one, if it earns its parameter."""
+    c1, t1, f1 = best
+    real, u, y_sim = cal
+    h_real, h_u, h_sim = held
+    single = float(np.nanmean(channel_nrmse(h_real, _predict(c1, t1, h_u, h_sim, dt, simulate))))
+    out: dict[str, Any] | None = None
+    for c2 in cands:
+        if c2.effect.apply is None or (c2.effect.name, c2.channel) == (c1.effect.name, c1.channel):
+            continue
+        t2 = _fit_theta(c2, real, u, y_sim, dt, weights, simulate, n_grid, [(c1, t1)])
+        rss, n = _rss(real, _predict(c2, t2, u, y_sim, dt, simulate, [(c1, t1)]))
+        ev = bic0 - _bic(rss, n, 2)
+        if ev - f1.evidence < threshold:
+            continue
+        after = float(
+            np.nanmean(
+                channel_nrmse(h_real, _predict(c2, t2, h_u, h_sim, dt, simulate, [(c1, t1)]))
+            )
+        )
+        if single / after < min_shrink or (out is not None and ev <= out["evidence"]):
+            continue
+        out = {
+            "effects": [
+                {
+                    "effect": c1.effect.name,
+                    "channel": c1.channel,
+                    "params": {c1.effect.parameter: t1},
+                },
+                {
+                    "effect": c2.effect.name,
+                    "channel": c2.channel,
+                    "params": {c2.effect.parameter: t2},
+                },
+            ],
+            "evidence": float(ev),
+            "gain_over_single": float(ev - f1.evidence),
+            "heldout_nrmse_single": single,
+            "heldout_nrmse_pair": after,
+        }
+    return out
 
 
 def attribute(
@@ -210,6 +280,7 @@ def attribute(
     tie: float = 2.0,
     n_grid: int = 21,
     untested: Sequence[dict[str, str]] = (),
+    pairs: bool = True,
 ) -> Attribution:
     """Fit, rank and decide (see the module notes).
 
@@ -225,6 +296,7 @@ def attribute(
     bic0 = _bic(rss0, n0, 0)
     before_all = channel_nrmse(h_real, h_sim)
     fits: list[Fit] = []
+    thetas: dict[tuple[str, str], tuple[Candidate, float]] = {}
     for c in cands:
         if c.effect.apply is None:  # noise
             var0 = (noise_var or {}).get(c.index)
@@ -253,6 +325,7 @@ def attribute(
             before, after = float(np.nanmean(before_all)), float(np.nanmean(after_all))
         shrink = before / after if after > 0 else np.inf
         passes = ev >= threshold and shrink >= min_shrink
+        thetas[(c.effect.name, c.channel)] = (c, theta)
         fits.append(Fit(c.effect.name, c.channel, {c.effect.parameter: theta}, float(ev),
                         before, after, float(shrink), bool(passes)))  # fmt: skip
     fits.sort(key=lambda f: (not f.significant, -f.evidence))
@@ -264,4 +337,9 @@ def attribute(
     if tied:
         names = [{"effect": f.effect, "channel": f.channel} for f in [best, *tied]]
         return Attribution(fits, "ambiguous", None, names, list(untested))
-    return Attribution(fits, best.effect, best.channel, [], list(untested))
+    c1, t1 = thetas.get((best.effect, best.channel), (None, 0.0))
+    pair = None
+    if pairs and c1 is not None:
+        pair = _pair((c1, t1, best), cands, cal, held, dt, weights, bic0, simulate,
+                     threshold, min_shrink, n_grid)  # fmt: skip
+    return Attribution(fits, best.effect, best.channel, [], list(untested), pair)
