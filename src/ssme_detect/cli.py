@@ -648,6 +648,94 @@ def benchmark(
     typer.echo(markdown_table(doc))
 
 
+def _pairs(text: str | None, what: str) -> dict[str, str]:
+    from .errors import ConfigError
+
+    out: dict[str, str] = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        key, sep, val = item.partition("=")
+        if not sep or not key.strip() or not val.strip():
+            raise ConfigError(f"{what} must be comma-separated NAME=VALUE pairs; got {item!r}")
+        out[key.strip()] = val.strip()
+    return out
+
+
+@app.command()
+def gap(
+    real: Annotated[
+        Path, typer.Option(help="Real runs: a CSV, a folder of CSVs, or a Parquet file.")
+    ],
+    sim: Annotated[Path | None, typer.Option(help="Paired simulated runs (same layout).")] = None,
+    model: Annotated[
+        str | None, typer.Option(help="A model to re-run: 'engine' or 'linked:PATH'.")
+    ] = None,
+    inputs: Annotated[str, typer.Option(help="Input columns, comma-separated.")] = (
+        "opov_cmd_deg,fpov_cmd_deg"
+    ),
+    outputs: Annotated[str, typer.Option(help="Output columns, comma-separated.")] = (
+        "pc_psia,mr,s_hpft_rpm,s_hpot_rpm"
+    ),
+    rename: Annotated[str | None, typer.Option(help="FILE_NAME=NAME,... column renames.")] = None,
+    units: Annotated[
+        str | None, typer.Option(help="COLUMN=FILE_UNIT:MODEL_UNIT,... e.g. pc_psia=kPa:psia.")
+    ] = None,
+    dt: Annotated[float, typer.Option(help="The model's sample interval [s].")] = 0.04,
+    region: Annotated[str | None, typer.Option(help="Output whose bins define regions.")] = None,
+    report: Annotated[Path | None, typer.Option(help="Folder for gap.md and the plots.")] = None,
+    json_path: JsonOpt = None,
+) -> None:
+    """Diagnose the sim-to-real gap: where it lies, which effect causes it, how far it shrinks.
+
+    --rename and --units describe the real files; paired --sim files use the model's names
+    and units.
+    """
+    from .engine.sensors import DEFAULT_NOISE
+    from .errors import ConfigError
+    from .gap.diagnosis import diagnose_gap
+    from .gap.intake import read_runs
+    from .gap.report import gap_markdown, write_gap_report
+    from .gap.simulators import model_simulator
+
+    if (sim is None) == (model is None):
+        raise ConfigError("give exactly one of --sim (paired runs) or --model (a model to re-run)")
+    if report is not None and report.exists() and not report.is_dir():
+        raise ConfigError(f"--report must be a folder; got the file {str(report)!r}")
+    if model is not None and model != "engine" and not model.startswith("linked:"):
+        raise ConfigError(f"--model must be 'engine' or 'linked:PATH'; got {model!r}")
+    ins = tuple(c.strip() for c in inputs.split(",") if c.strip())
+    outs = tuple(c.strip() for c in outputs.split(",") if c.strip())
+    conv = {}
+    for col, spec in _pairs(units, "--units").items():
+        a, sep, b = spec.partition(":")
+        if not sep:
+            raise ConfigError(f"--units entries must be COLUMN=FILE_UNIT:MODEL_UNIT; got {spec!r}")
+        conv[col] = (a, b)
+    kw = {"inputs": ins, "outputs": outs, "dt": dt, "rename": _pairs(rename, "--rename"),
+          "units": conv}  # fmt: skip
+    real_runs = read_runs(real, **kw)  # type: ignore[arg-type]
+    noise = {c: DEFAULT_NOISE[c] ** 2 for c in outs if c in DEFAULT_NOISE}
+    if sim is not None:
+        # --rename and --units describe the real files; the simulated ones are the model's
+        sim_runs = read_runs(sim, inputs=ins, outputs=outs, dt=dt)
+        result = diagnose_gap(real_runs, sim=sim_runs, noise_var=noise, region=region)
+    else:
+        assert model is not None
+        simulator, is_engine = model_simulator(model, real_runs)
+        result = diagnose_gap(
+            real_runs, simulator=simulator, engine=is_engine, noise_var=noise, region=region
+        )
+    doc = result.to_dict()
+    doc["intake"] = real_runs.report
+    config = {"command": "gap", "real": str(real), "sim": None if sim is None else str(sim),
+              "model": model, "inputs": list(ins), "outputs": list(outs), "dt": dt}  # fmt: skip
+    _emit(json_path, doc, config)
+    if report is not None:
+        write_gap_report(result, report)
+    typer.echo(gap_markdown(doc))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning package errors into one-line messages."""
     try:

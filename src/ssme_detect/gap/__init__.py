@@ -6,7 +6,10 @@ alignment by cross-correlation), :mod:`~ssme_detect.gap.where` (per channel, seg
 region, frequency band; whiteness and cross-correlation)
 :mod:`~ssme_detect.gap.model_error` (the model-error model and its confidence region),
 :mod:`~ssme_detect.gap.effects` (the candidate library) and
-:mod:`~ssme_detect.gap.attribution` (fitting, ranking, the verdict).
+:mod:`~ssme_detect.gap.attribution` (fitting, ranking, the verdict, pairs),
+:mod:`~ssme_detect.gap.simulators`, :mod:`~ssme_detect.gap.diagnosis` (``diagnose_gap``)
+and :mod:`~ssme_detect.gap.report`. Still to come: the blind check (``gap-trials``) and
+the downstream effect on the detectors and the classifier.
 """
 
 from .align import Alignment, align_runs, estimate_lag

@@ -8,18 +8,20 @@ A simulator maps inputs ``(R, N, m)`` on the model's grid to outputs ``(R, N, p)
     noise. Its outputs are any engine columns (the SSME's by default).
 ``linked:PATH``
     A saved linked model (:class:`~ssme_detect.ident.linked.LinkedModel`), its state-space
-    model of eq. (12) driven by the inputs, scheduled on the runs' own chamber pressure
-    (in % of rated) and mixture ratio, low-pass filtered over ``schedule_tau_s``: real
-    data carry no requested power.
+    model of eq. (12) driven by the inputs. Real data carry no requested power, so the
+    schedule is the operating point (67-109 %, MR 5.5-6.5) whose trim commands
+    :math:`u_0(r)` are nearest the inputs low-passed over ``schedule_tau_s``: a function
+    of the inputs alone, as a simulator must be.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError
 from .intake import RealRuns
 
 __all__ = ["Simulator", "engine_simulator", "linked_simulator", "model_simulator"]
@@ -60,36 +62,29 @@ def engine_simulator(
     return run
 
 
-def _schedule(real: RealRuns, tau_s: float) -> np.ndarray:
-    from ..engine import EngineModel
-    from ..engine.layout import PSI
+def _schedule_from_inputs(lm: Any, u: np.ndarray, dt: float, tau_s: float) -> np.ndarray:
+    """The operating point whose trim commands are nearest each sample's (low-passed)."""
+    from scipy.spatial import cKDTree
 
-    if "pc_psia" not in real.outputs or "mr" not in real.outputs:
-        raise ConfigError(
-            "a linked model is scheduled on pc_psia and mr: the outputs must hold both"
-        )
-    rated = EngineModel().pc_rpl_pa / PSI  # chamber pressure at 100 % RPL [psia]
-    pc = real.y[..., real.outputs.index("pc_psia")] / rated * 100.0
-    mr = real.y[..., real.outputs.index("mr")]
-    r = np.stack([pc, mr], axis=-1)
-    a = 1.0 - np.exp(-real.dt / tau_s)
-    out = np.empty_like(r)
-    for i in range(r.shape[0]):
-        x = r[i]
-        good = np.isfinite(x).all(axis=1)
-        if not good.any():
-            raise DataError(f"run {real.names[i]!r} has no valid pc_psia and mr sample")
-        prev = x[int(np.argmax(good))]
-        for k in range(x.shape[0]):
-            if good[k]:
-                prev = prev + a * (x[k] - prev)
-            out[i, k] = prev
-    return out
+    pw, mr = np.meshgrid(np.linspace(67.0, 109.0, 85), np.linspace(5.5, 6.5, 41), indexing="ij")
+    grid = np.stack([pw.ravel(), mr.ravel()], axis=1)
+    u0 = np.asarray(lm.scheduled(grid).u0)
+    scale = u0.std(axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    tree = cKDTree(u0 / scale)
+    a = 1.0 - np.exp(-dt / tau_s)
+    smooth = u.copy()
+    for k in range(1, u.shape[1]):
+        smooth[:, k] = smooth[:, k - 1] + a * (u[:, k] - smooth[:, k - 1])
+    _, idx = tree.query(smooth.reshape(-1, u.shape[2]) / scale)
+    return grid[idx].reshape(*u.shape[:2], 2)
 
 
 def linked_simulator(path: str, real: RealRuns, schedule_tau_s: float = 0.5) -> Simulator:
-    """A saved linked model driven by the inputs, scheduled on the runs' Pc and MR."""
-    from ..ident.linked import LinkedModel
+    """A saved linked model driven by the inputs (see the module notes)."""
+    import warnings
+
+    from ..ident.linked import ExtrapolationWarning, LinkedModel
     from ..residuals import StateSpaceModel
 
     lm = LinkedModel.load(path)
@@ -98,11 +93,13 @@ def linked_simulator(path: str, real: RealRuns, schedule_tau_s: float = 0.5) -> 
             f"the linked model has {lm.n_inputs} inputs and {lm.n_outputs} outputs; the runs "
             f"have {len(real.inputs)} and {len(real.outputs)}"
         )
-    sched = _schedule(real, schedule_tau_s)
 
     def run(u: np.ndarray) -> np.ndarray:
-        zeros = np.zeros((*u.shape[:2], lm.n_outputs))
-        return StateSpaceModel(lm).run(u, zeros, sched[: u.shape[0], : u.shape[1]]).prediction
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            sched = _schedule_from_inputs(lm, u, real.dt, schedule_tau_s)
+            zeros = np.zeros((*u.shape[:2], lm.n_outputs))
+            return StateSpaceModel(lm).run(u, zeros, sched).prediction
 
     return run
 

@@ -1,0 +1,186 @@
+r"""The gap diagnosis end to end: where, which, how much.
+
+:func:`diagnose_gap` takes real runs (:func:`~ssme_detect.gap.intake.read_runs`) and
+either paired simulated runs with the same inputs (aligned to the real ones by their
+inputs, :mod:`~ssme_detect.gap.align`) or a simulator it can re-run
+(:mod:`~ssme_detect.gap.simulators`). It reports
+
+1. *where*: NRMSE per channel, per steady and transient segment, per operating region,
+   coherence per frequency band, the model-error model's significant bands, whiteness
+   and input cross-correlation (:mod:`~ssme_detect.gap.where`,
+   :mod:`~ssme_detect.gap.model_error`);
+2. *which*: the ranked candidates and the verdict (:mod:`~ssme_detect.gap.attribution`),
+   fitted on calibration runs;
+3. *how much*: NRMSE before and after on held-out runs (split by run: every
+   ``heldout_every``-th run, at least one), the shrink ratio, and the held-out residual's
+   whiteness after the correction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError, DataError
+from .align import align_runs
+from .attribution import Attribution, attribute, candidates
+from .intake import RealRuns
+from .model_error import ModelErrorModel, fit_model_error
+from .simulators import Simulator
+from .where import band_coherence, channel_nrmse, correlations, region_nrmse, segment_nrmse
+
+__all__ = ["BANDS_HZ", "GapResult", "diagnose_gap"]
+
+#: Frequency bands [Hz] of the coherence summary.
+BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 0.3), (0.3, 1.0), (1.0, 3.0), (3.0, 12.5))
+
+
+@dataclass(frozen=True, eq=False)
+class GapResult:
+    """What :func:`diagnose_gap` found; :meth:`to_dict` is the JSON of ``ssme-detect gap``."""
+
+    where: dict[str, Any]
+    attribution: Attribution
+    model_error: ModelErrorModel
+    residual: np.ndarray = field(repr=False)
+    t_s: np.ndarray = field(repr=False)
+    outputs: tuple[str, ...] = ()
+    inputs: tuple[str, ...] = ()
+    heldout: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The contract: where, ranking, verdict, verdict_channel, tied (and more)."""
+        a = self.attribution
+        return {
+            "where": self.where,
+            "ranking": [f.to_dict() for f in a.ranking],
+            "verdict": a.verdict,
+            "verdict_channel": a.verdict_channel,
+            "tied": a.tied,
+            "pair": a.pair,
+            "untested": a.untested,
+            "heldout_runs": self.heldout,
+        }
+
+
+def _split(n: int, every: int) -> tuple[list[int], list[int]]:
+    if n < 2:
+        raise DataError(
+            f"the gap diagnosis needs at least 2 runs (calibration and held-out); got {n}"
+        )
+    held = list(range(every - 1, n, every)) or [n - 1]
+    cal = [i for i in range(n) if i not in held]
+    return cal, held
+
+
+def diagnose_gap(
+    real: RealRuns,
+    *,
+    sim: RealRuns | None = None,
+    simulator: Simulator | None = None,
+    engine: bool = False,
+    noise_var: Mapping[str, float] | None = None,
+    region: str | None = None,
+    heldout_every: int = 3,
+    exclude: Sequence[str] = (),
+    max_lag_s: float = 1.0,
+) -> GapResult:
+    """Diagnose the gap between ``real`` and the simulator (see the module notes).
+
+    Parameters
+    ----------
+    real
+        The real runs.
+    sim, simulator
+        Paired simulated runs, or a simulator ``u -> y`` to re-run (one of the two).
+    engine
+        Whether ``simulator`` is the engine model (process effects can then be tested).
+    noise_var
+        Known sensor noise variance per output (enables the ``noise`` candidate).
+    region
+        The output whose quantile bins define the operating regions (the first output by
+        default).
+    heldout_every
+        Every this-many-th run is held out.
+    exclude
+        Effects left out of the library (for leave-one-effect-out checks).
+    max_lag_s
+        Largest time offset the alignment of paired runs searches.
+    """
+    if (sim is None) == (simulator is None):
+        raise ConfigError("give exactly one of sim (paired runs) or simulator (a model to re-run)")
+    if not isinstance(heldout_every, int) or heldout_every < 2:
+        raise ConfigError(f"heldout_every must be an integer >= 2; got {heldout_every!r}")
+    where: dict[str, Any] = {}
+    if sim is not None:
+        al = align_runs(real, sim, max_lag_s=max_lag_s)
+        y_sim = al.sim.y
+        where["alignment"] = {
+            "lag_s": al.lag_s.tolist(),
+            "input_correlation": al.peak.tolist(),
+            "dated": al.dated.tolist(),
+        }
+    else:
+        assert simulator is not None
+        y_sim = np.asarray(simulator(real.u), dtype=np.float64)
+        if y_sim.shape != real.y.shape:
+            raise DataError(f"the simulator returned {y_sim.shape}; expected {real.y.shape}")
+        where["alignment"] = {
+            "lag_s": [0.0] * real.n_runs,
+            "note": "re-simulated from the real inputs",
+        }
+    e = real.y - y_sim
+    nrmse = channel_nrmse(real.y, y_sim)
+    where["channels"] = dict(zip(real.outputs, nrmse.tolist(), strict=True))
+    where["worst_channel"] = real.outputs[int(np.nanargmax(nrmse))]
+    where["segments"] = segment_nrmse(real.y, y_sim, real.u, real.dt)
+    rj = real.outputs.index(region) if region is not None else 0
+    if region is not None and region not in real.outputs:
+        raise ConfigError(f"region must be an output among {list(real.outputs)}; got {region!r}")
+    where["regions"] = {
+        "variable": real.outputs[rj],
+        **region_nrmse(real.y, y_sim, real.y[..., rj]),
+    }
+    coh = band_coherence(e, real.u, real.dt, BANDS_HZ)
+    where["coherence"] = {
+        "bands_hz": [list(b) for b in BANDS_HZ],
+        "by_output_input": {
+            f"{o}/{i}": coh[:, j, q].tolist()
+            for j, o in enumerate(real.outputs)
+            for q, i in enumerate(real.inputs)
+        },
+    }
+    mem = fit_model_error(e, real.u, real.dt)
+    sig = mem.significant()
+    where["model_error"] = {
+        "explained": dict(zip(real.outputs, mem.explained.tolist(), strict=True)),
+        "significant_hz": {
+            f"{o}/{i}": [float(f) for f, s in zip(mem.freq_hz, sig[j, q], strict=True) if s]
+            for j, o in enumerate(real.outputs)
+            for q, i in enumerate(real.inputs)
+        },
+    }
+    where["whiteness"] = correlations(e, real.u)
+
+    cal, held = _split(real.n_runs, heldout_every)
+    cands, untested = candidates(
+        real.inputs, real.outputs, resimulate=simulator is not None, engine=engine, exclude=exclude
+    )
+    nv = None
+    if noise_var is not None:
+        nv = {real.outputs.index(k): float(v) for k, v in noise_var.items() if k in real.outputs}
+    att = attribute(
+        (real.y[cal], real.u[cal], y_sim[cal]),
+        (real.y[held], real.u[held], y_sim[held]),
+        cands,
+        real.dt,
+        noise_var=nv,
+        simulate=simulator,
+        untested=untested,
+    )
+    return GapResult(
+        where, att, mem, e, real.t_s, real.outputs, real.inputs, [real.names[i] for i in held]
+    )

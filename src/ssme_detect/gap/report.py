@@ -1,0 +1,137 @@
+"""The gap report: Markdown, the gap map over time x channel, the model-error Bode plot.
+
+Files written atomically into the report folder: ``gap.md``, ``gap_map.png`` (the
+residual of each channel over time, in units of that channel's residual standard
+deviation, mean over runs of its magnitude) and ``model_error_bode.png`` (the
+model-error model's magnitude per output and input, with its confidence band and the
+noise-only level).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..fileio import atomic_write
+from .diagnosis import GapResult
+
+__all__ = ["gap_markdown", "write_gap_report"]
+
+
+def _f(v: Any, fmt: str = "{:.3f}") -> str:
+    return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else fmt.format(v)
+
+
+def gap_markdown(doc: dict[str, Any]) -> str:
+    """The report text from the JSON document of ``ssme-detect gap``."""
+    w = doc["where"]
+    head = f"Verdict: **{doc['verdict']}**"
+    if doc["verdict_channel"]:
+        head += f" on `{doc['verdict_channel']}`"
+    if doc["tied"]:
+        head += " (tied: " + ", ".join(f"{t['effect']}/{t['channel']}" for t in doc["tied"]) + ")"
+    lines = [
+        head,
+        "",
+        "## Where",
+        "",
+        "| channel | NRMSE | steady | transient |",
+        "|---|---|---|---|",
+    ]
+    seg = w["segments"]
+    for j, (ch, v) in enumerate(w["channels"].items()):
+        st, tr = seg["steady"]["nrmse"][j], seg["transient"]["nrmse"][j]
+        lines.append(f"| `{ch}` | {_f(v)} | {_f(st)} | {_f(tr)} |")
+    pvals = w["whiteness"]["ljung_box_pvalue"]
+    lines += [
+        "",
+        "Residual whiteness (Ljung-Box p, 25 lags): "
+        + ", ".join(f"`{ch}` {p:.2g}" for ch, p in zip(w["channels"], pvals, strict=True)),
+        "",
+        "## Which",
+        "",
+        "| effect | channel | parameter | evidence (BIC) | held-out NRMSE before | after "
+        "| shrink | significant |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for f in doc["ranking"][:12]:
+        ((pname, pval),) = f["params"].items()
+        lines.append(
+            f"| {f['effect']} | `{f['channel']}` | {pname} = {pval:.4g} | {f['evidence']:.1f} "
+            f"| {_f(f['heldout_nrmse_before'])} | {_f(f['heldout_nrmse_after'])} "
+            f"| {_f(f['shrink_ratio'], '{:.2f}')} | {'yes' if f['significant'] else 'no'} |"
+        )
+    pair = doc.get("pair")
+    if pair:
+        names = " + ".join(f"{e['effect']} on `{e['channel']}`" for e in pair["effects"])
+        lines += [
+            "",
+            f"Best pair: {names} (evidence {pair['evidence']:.1f}, "
+            f"+{pair['gain_over_single']:.1f} over the single effect; held-out NRMSE "
+            f"{pair['heldout_nrmse_single']:.3f} -> {pair['heldout_nrmse_pair']:.3f}).",
+        ]
+    if doc["untested"]:
+        why = "; ".join(f"{u['effect']} ({u['why']})" for u in doc["untested"])
+        lines += ["", f"Not tested: {why}."]
+    return "\n".join(lines) + "\n"
+
+
+def _gap_map(result: GapResult, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    e = result.residual
+    sd = np.nanstd(e, axis=(0, 1))
+    z = np.nanmean(np.abs(e) / np.where(sd > 0, sd, 1.0), axis=0)  # (N, p)
+    fig, ax = plt.subplots(figsize=(9, 0.6 * len(result.outputs) + 1.6), constrained_layout=True)
+    extent = (float(result.t_s[0]), float(result.t_s[-1]), -0.5, len(result.outputs) - 0.5)
+    im = ax.imshow(z.T, aspect="auto", origin="lower", cmap="magma", extent=extent)
+    ax.set_yticks(range(len(result.outputs)), result.outputs)
+    ax.set_xlabel("t [s]")
+    ax.set_title("gap map: |real - sim| / residual std, mean over runs", fontsize=9)
+    fig.colorbar(im, ax=ax, fraction=0.03)
+    out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
+    plt.close(fig)
+    return out
+
+
+def _bode(result: GapResult, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    m = result.model_error
+    p, q = len(result.outputs), len(result.inputs)
+    fig, axes = plt.subplots(p, q, figsize=(4.2 * q, 2.2 * p), sharex=True, squeeze=False,
+                             constrained_layout=True)  # fmt: skip
+    f = m.freq_hz
+    for j in range(p):
+        for k in range(q):
+            ax = axes[j][k]
+            ax.fill_between(f, m.lo[j, k], m.hi[j, k], alpha=0.3, label="95 % band")
+            ax.plot(f, m.magnitude[j, k], lw=1.2, label="|G_err|")
+            ax.plot(f, m.null_hi[j, k], color="0.5", lw=0.8, ls="--", label="noise only (95 %)")
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3, which="both")
+            ax.set_title(f"{result.outputs[j]} / {result.inputs[k]}", fontsize=8, loc="left")
+    for ax in axes[-1]:
+        ax.set_xlabel("f [Hz]")
+    axes[0][0].legend(fontsize=6)
+    fig.suptitle("model-error model: residual response to each input", fontsize=9)
+    out = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=100), binary=True)
+    plt.close(fig)
+    return out
+
+
+def write_gap_report(result: GapResult, folder: str | Path) -> list[Path]:
+    """Write ``gap.md``, ``gap_map.png`` and ``model_error_bode.png`` into ``folder``."""
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    text = gap_markdown(result.to_dict())
+    md = atomic_write(out / "gap.md", lambda fh: fh.write(text))
+    return [md, _gap_map(result, out / "gap_map.png"), _bode(result, out / "model_error_bode.png")]

@@ -1,0 +1,94 @@
+"""`ssme-detect gap` from outside: files in, the JSON contract and the report out."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ssme_detect.cli import main
+from ssme_detect.engine import simulate
+from ssme_detect.engine.sensors import DEFAULT_NOISE
+from ssme_detect.gap.effects import effect
+from ssme_detect.scenarios import random_profile
+
+INPUTS = ["opov_cmd_deg", "fpov_cmd_deg"]
+OUTPUTS = ["pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm"]
+
+
+def _write_pairs(root: Path, hidden: str | None) -> tuple[Path, Path]:
+    real_dir, sim_dir = root / "real", root / "sim"
+    real_dir.mkdir()
+    sim_dir.mkdir()
+    rng = np.random.default_rng(3)
+    for i in range(6):
+        prof = random_profile(rng, 8.0, n_segments=3)
+        run = simulate(prof, noise="none", duration=8.0)
+        df = run.to_frame()[["t_s", *INPUTS, *OUTPUTS]]
+        df.to_csv(sim_dir / f"run{i}.csv", index=False)
+        pc = df["pc_psia"].to_numpy()
+        if hidden == "sensor-lag":
+            pc = effect("sensor-lag").apply(pc, 0.15, 0.04)
+        real = df.copy()
+        real["pc_psia"] = pc
+        for c in OUTPUTS:
+            real[c] = real[c] + DEFAULT_NOISE[c] * rng.standard_normal(len(real))
+        real["pc_kpa"] = real.pop("pc_psia") * 6.894757
+        real.to_csv(real_dir / f"run{i}.csv", index=False)
+    return real_dir, sim_dir
+
+
+def test_gap_on_paired_files_names_a_hidden_sensor_lag(tmp_path: Path) -> None:
+    real, sim = _write_pairs(tmp_path, "sensor-lag")
+    out, rep = tmp_path / "gap.json", tmp_path / "report"
+    args = ["gap", "--real", str(real), "--sim", str(sim), "--rename", "pc_kpa=pc_psia",
+            "--units", "pc_psia=kPa:psia", "--json", str(out), "--report", str(rep)]  # fmt: skip
+    assert main(args) == 0
+    doc = json.loads(out.read_text())
+    assert {"where", "ranking", "verdict", "verdict_channel", "tied"} <= set(doc)
+    assert doc["verdict"] == "sensor-lag"
+    assert doc["verdict_channel"] == "pc_psia"
+    top = doc["ranking"][0]
+    assert set(top) >= {"effect", "channel", "params", "heldout_nrmse_before",
+                        "heldout_nrmse_after", "shrink_ratio", "evidence"}  # fmt: skip
+    assert top["params"]["tau"] == pytest.approx(0.15, rel=0.2)
+    assert top["shrink_ratio"] > 1.2
+    assert doc["where"]["worst_channel"] == "pc_psia"
+    assert {u["effect"] for u in doc["untested"]} >= {"actuator-lag", "turbine-efficiency"}
+    for f in ("gap.md", "gap_map.png", "model_error_bode.png"):
+        assert (rep / f).stat().st_size > 0
+
+
+def test_gap_refuses_bad_arguments(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    real, sim = _write_pairs(tmp_path, None)
+    assert main(["gap", "--real", str(real)]) == 2
+    assert "exactly one of --sim" in capsys.readouterr().err
+    assert main(["gap", "--real", str(real), "--model", "matlab"]) == 2
+    assert "--model must be" in capsys.readouterr().err
+    assert main(["gap", "--real", str(real), "--sim", str(sim), "--units", "pc_psia=kPa"]) == 2
+    assert "--units entries must be" in capsys.readouterr().err
+
+
+def test_gap_with_the_engine_model_names_a_hidden_actuator_lag(tmp_path: Path) -> None:
+    from ssme_detect.engine.profiles import CommandHistory
+
+    real_dir = tmp_path / "real"
+    real_dir.mkdir()
+    rng = np.random.default_rng(4)
+    for i in range(6):
+        run = simulate(random_profile(rng, 8.0, n_segments=3), noise="none", duration=8.0)
+        cmd = run.select(INPUTS)
+        lagged = effect("actuator-lag").apply(cmd[:, 0], 0.2, 0.04)
+        hist = CommandHistory(run.t_s, lagged, cmd[:, 1])
+        actual = simulate(hist, noise="default", seed=i, duration=8.0)
+        df = actual.to_frame()[["t_s", *OUTPUTS]]
+        df.insert(1, "opov_cmd_deg", cmd[:, 0])  # the file records the commands sent
+        df.insert(2, "fpov_cmd_deg", cmd[:, 1])
+        df.to_csv(real_dir / f"run{i}.csv", index=False)
+    out = tmp_path / "gap.json"
+    assert main(["gap", "--real", str(real_dir), "--model", "engine", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert (doc["verdict"], doc["verdict_channel"]) == ("actuator-lag", "opov_cmd_deg")
+    assert doc["ranking"][0]["params"]["tau"] == pytest.approx(0.2, rel=0.2)
