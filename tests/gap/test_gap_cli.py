@@ -92,3 +92,28 @@ def test_gap_with_the_engine_model_names_a_hidden_actuator_lag(tmp_path: Path) -
     doc = json.loads(out.read_text())
     assert (doc["verdict"], doc["verdict_channel"]) == ("actuator-lag", "opov_cmd_deg")
     assert doc["ranking"][0]["params"]["tau"] == pytest.approx(0.2, rel=0.2)
+
+
+def test_a_hidden_turbine_efficiency_loss_is_found_with_the_engine() -> None:
+    from ssme_detect.gap.diagnosis import diagnose_gap
+    from ssme_detect.gap.intake import RealRuns
+    from ssme_detect.gap.simulators import EngineSimulator
+
+    rng = np.random.default_rng(6)
+    sim = EngineSimulator(0.04, OUTPUTS, INPUTS)
+    u = np.stack(
+        [simulate(random_profile(rng, 6.0, n_segments=2), noise="none", duration=6.0).select(INPUTS)
+         for _ in range(4)]
+    )  # fmt: skip
+    truth = sim.with_effect("turbine-efficiency", 0.03)(u)
+    sigma = np.array([DEFAULT_NOISE[c] for c in OUTPUTS])
+    y = truth + sigma * rng.standard_normal(truth.shape)
+    t = np.arange(u.shape[1]) * 0.04
+    real = RealRuns(tuple(f"r{i}" for i in range(4)), t, u, y, tuple(INPUTS), tuple(OUTPUTS))
+    res = diagnose_gap(real, simulator=sim, engine=True, heldout_every=4, pairs=False)
+    assert (res.attribution.verdict, res.attribution.verdict_channel) == (
+        "turbine-efficiency", "engine"
+    )  # fmt: skip
+    fit = res.attribution.ranking[0]
+    assert fit.params["loss"] == pytest.approx(0.03, rel=0.15)
+    assert fit.shrink_ratio > 1.5

@@ -119,7 +119,9 @@ def candidates(
                 untested.append(
                     {"effect": e.name, "why": "acts on the inputs: needs a model to re-run"}
                 )
-        elif not engine:
+        elif engine:
+            todo.append(Candidate(e, "engine", -1))
+        else:
             untested.append(
                 {"effect": e.name, "why": "acts on the process: needs the engine model"}
             )
@@ -140,14 +142,18 @@ def _predict(
     order."""
     steps = [*fixed, (c, theta)]
     inputs = [(k, t) for k, t in steps if k.effect.acts_on == "input"]
-    if inputs:
+    process = [(k, t) for k, t in steps if k.effect.acts_on == "engine"]
+    if inputs or process:
         assert simulate is not None
+        run = simulate
+        for k, t in process:
+            run = run.with_effect(k.effect.name, t)  # type: ignore[attr-defined]
         uu = u.copy()
         for k, t in inputs:
             assert k.effect.apply is not None
             for i in range(uu.shape[0]):
                 uu[i, :, k.index] = k.effect.apply(uu[i, :, k.index], t, dt)
-        out = simulate(uu)
+        out = run(uu)
     else:
         out = y_sim.copy()
     for k, t in steps:
@@ -178,6 +184,8 @@ def _bic(rss: np.ndarray, n: np.ndarray, k: int) -> float:
 
 
 def _scale(c: Candidate, u: np.ndarray, y_sim: np.ndarray) -> float:
+    if c.effect.acts_on == "engine":
+        return 1.0  # bounds in physical units
     x = y_sim[..., c.index] if c.effect.acts_on == "output" else u[..., c.index]
     if c.effect.acts_on == "output":
         return float(np.nanstd(x)) or 1.0
@@ -232,7 +240,10 @@ def _pair(
     single = float(np.nanmean(channel_nrmse(h_real, _predict(c1, t1, h_u, h_sim, dt, simulate))))
     out: dict[str, Any] | None = None
     for c2 in cands:
-        if c2.effect.apply is None or (c2.effect.name, c2.channel) == (c1.effect.name, c1.channel):
+        if c2.effect.name == "noise" or (c2.effect.name, c2.channel) == (
+            c1.effect.name,
+            c1.channel,
+        ):
             continue
         t2 = _fit_theta(c2, real, u, y_sim, dt, weights, simulate, n_grid, [(c1, t1)])
         rss, n = _rss(real, _predict(c2, t2, u, y_sim, dt, simulate, [(c1, t1)]))
@@ -298,7 +309,7 @@ def attribute(
     fits: list[Fit] = []
     thetas: dict[tuple[str, str], tuple[Candidate, float]] = {}
     for c in cands:
-        if c.effect.apply is None:  # noise
+        if c.effect.name == "noise":
             var0 = (noise_var or {}).get(c.index)
             if var0 is None or n0[c.index] == 0:
                 continue

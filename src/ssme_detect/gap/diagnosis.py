@@ -87,6 +87,7 @@ def diagnose_gap(
     heldout_every: int = 3,
     exclude: Sequence[str] = (),
     max_lag_s: float = 1.0,
+    pairs: bool = True,
 ) -> GapResult:
     """Diagnose the gap between ``real`` and the simulator (see the module notes).
 
@@ -109,6 +110,8 @@ def diagnose_gap(
         Effects left out of the library (for leave-one-effect-out checks).
     max_lag_s
         Largest time offset the alignment of paired runs searches.
+    pairs
+        Run the greedy search for a second effect.
     """
     if (sim is None) == (simulator is None):
         raise ConfigError("give exactly one of sim (paired runs) or simulator (a model to re-run)")
@@ -180,6 +183,7 @@ def diagnose_gap(
         noise_var=nv,
         simulate=simulator,
         untested=untested,
+        pairs=pairs,
     )
     return GapResult(
         where, att, mem, e, real.t_s, real.outputs, real.inputs, [real.names[i] for i in held]

@@ -5,7 +5,9 @@ A simulator maps inputs ``(R, N, m)`` on the model's grid to outputs ``(R, N, p)
 ``engine``
     The nonlinear engine model, open loop, driven by the runs' valve commands (zero-order
     hold on the grid), from the steady state of each run's first command; no sensor
-    noise. Its outputs are any engine columns (the SSME's by default).
+    noise. Its outputs are any engine columns (the SSME's by default). The process
+    effects ``turbine-efficiency`` and ``inlet-pressure`` run it off its design
+    (:func:`off_design_engine`).
 ``linked:PATH``
     A saved linked model (:class:`~ssme_detect.ident.linked.LinkedModel`), its state-space
     model of eq. (12) driven by the inputs. Real data carry no requested power, so the
@@ -17,49 +19,111 @@ A simulator maps inputs ``(R, N, m)`` on the model's grid to outputs ``(R, N, p)
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import ConfigError
 from .intake import RealRuns
 
-__all__ = ["Simulator", "engine_simulator", "linked_simulator", "model_simulator"]
+if TYPE_CHECKING:
+    from ..engine import EngineModel
+
+__all__ = [
+    "EngineSimulator",
+    "Simulator",
+    "engine_simulator",
+    "linked_simulator",
+    "model_simulator",
+    "off_design_engine",
+]
 
 Simulator = Callable[[np.ndarray], np.ndarray]
 
 
-def engine_simulator(
-    dt: float, outputs: Sequence[str], inputs: Sequence[str], faults: Sequence[str] = ()
-) -> Simulator:
-    """The engine model, open loop on the commands (see the module notes)."""
-    from ..engine import parse_faults
-    from ..engine.profiles import CommandHistory
-    from ..engine.simulate import COLUMNS, Scenario, simulate_batch
+def off_design_engine(
+    *, hpft_efficiency_loss: float = 0.0, inlet_offset_psia: float = 0.0
+) -> EngineModel:
+    """The default engine calibrated as usual, then run off its design: the HPFT turbine
+    efficiency lowered by ``hpft_efficiency_loss`` (a fraction) and both pump inlet
+    pressures offset by ``inlet_offset_psia``, without recalibrating (so the change shows,
+    as it would on a real engine whose model assumed the design values)."""
+    from dataclasses import replace
 
-    if tuple(inputs) != ("opov_cmd_deg", "fpov_cmd_deg"):
-        raise ConfigError(
-            f"the engine model's inputs are opov_cmd_deg, fpov_cmd_deg; got {list(inputs)}"
-        )
-    bad = [c for c in outputs if c not in COLUMNS]
-    if bad:
-        raise ConfigError(f"outputs {bad} are not engine columns; they are {list(COLUMNS)}")
-    idx = [COLUMNS.index(c) for c in outputs]
+    from ..engine import EngineModel
+    from ..engine import layout as L
 
-    def run(u: np.ndarray) -> np.ndarray:
-        n = u.shape[1]
-        t = np.arange(n) * dt
-        scen = [
-            Scenario(
-                CommandHistory(t, u[i, :, 0], u[i, :, 1]), faults=parse_faults(faults), seed=None
+    model = EngineModel()
+    coef = model.calibration.coef.copy()
+    coef[L.C_ETAT_F] *= 1.0 - hpft_efficiency_loss
+    coef[L.C_P_OI] += inlet_offset_psia * L.PSI
+    coef[L.C_P_FI] += inlet_offset_psia * L.PSI
+    model.__dict__["calibration"] = replace(model.calibration, coef=coef)  # the cached value
+    return model
+
+
+class EngineSimulator:
+    """The engine model, open loop on the commands (see the module notes); process
+    effects give a modified copy (:meth:`with_effect`)."""
+
+    def __init__(
+        self,
+        dt: float,
+        outputs: Sequence[str],
+        inputs: Sequence[str],
+        *,
+        hpft_efficiency_loss: float = 0.0,
+        inlet_offset_psia: float = 0.0,
+    ) -> None:
+        from ..engine.simulate import COLUMNS
+
+        if tuple(inputs) != ("opov_cmd_deg", "fpov_cmd_deg"):
+            raise ConfigError(
+                f"the engine model's inputs are opov_cmd_deg, fpov_cmd_deg; got {list(inputs)}"
             )
+        bad = [c for c in outputs if c not in COLUMNS]
+        if bad:
+            raise ConfigError(f"outputs {bad} are not engine columns; they are {list(COLUMNS)}")
+        self.dt, self.outputs, self.inputs = dt, tuple(outputs), tuple(inputs)
+        self._idx = [COLUMNS.index(c) for c in outputs]
+        self.loss, self.offset = float(hpft_efficiency_loss), float(inlet_offset_psia)
+        self._model = (
+            off_design_engine(hpft_efficiency_loss=self.loss, inlet_offset_psia=self.offset)
+            if self.loss or self.offset
+            else None
+        )
+
+    def with_effect(self, name: str, theta: float) -> EngineSimulator:
+        """This engine with the process effect ``name`` at ``theta`` added."""
+        loss, offset = self.loss, self.offset
+        if name == "turbine-efficiency":
+            loss = theta
+        elif name == "inlet-pressure":
+            offset = theta
+        else:
+            raise ConfigError(f"the engine has no process effect {name!r}")
+        return EngineSimulator(self.dt, self.outputs, self.inputs,
+                               hpft_efficiency_loss=loss, inlet_offset_psia=offset)  # fmt: skip
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        from ..engine.profiles import CommandHistory
+        from ..engine.simulate import Scenario, simulate_batch
+
+        n = u.shape[1]
+        t = np.arange(n) * self.dt
+        scen = [
+            Scenario(CommandHistory(t, u[i, :, 0], u[i, :, 1]), seed=None)
             for i in range(u.shape[0])
         ]
-        batch = simulate_batch(scen, duration=n * dt, dt=dt, noise="none")
+        batch = simulate_batch(scen, duration=n * self.dt, dt=self.dt, noise="none",
+                               model=self._model)  # fmt: skip
         assert batch.truth is not None
-        return np.asarray(batch.truth[:, :, idx])
+        return np.asarray(batch.truth[:, :, self._idx])
 
-    return run
+
+def engine_simulator(dt: float, outputs: Sequence[str], inputs: Sequence[str]) -> EngineSimulator:
+    """The engine model, open loop on the commands (see the module notes)."""
+    return EngineSimulator(dt, outputs, inputs)
 
 
 def _schedule_from_inputs(lm: Any, u: np.ndarray, dt: float, tau_s: float) -> np.ndarray:
