@@ -36,6 +36,7 @@ nav:
   - Detectors: detection.md
   - Classifier: classify.md
   - Benchmark: benchmark.md
+  - Sim-to-real gap: gap.md
   - Command line: cli.md
   - Architecture: architecture.md
   - Theory:
@@ -46,4 +47,5 @@ nav:
       - Detectors: api/detect.md
       - Classifier: api/classify.md
       - Benchmark: api/bench.md
+      - Sim-to-real gap: api/gap.md
       - Data and files: api/data.md

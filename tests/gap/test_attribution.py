@@ -144,3 +144,18 @@ def test_two_effects_are_found_as_a_pair(runs) -> None:  # type: ignore[no-untyp
     assert ("sensor-lag", "pc_psia") in found
     assert any(ch == "mr" for _, ch in found)  # bias or its gain twin on MR
     assert att.pair["heldout_nrmse_pair"] < att.pair["heldout_nrmse_single"]
+
+
+def test_a_dropout_does_not_spread_through_a_filter_candidate(runs) -> None:  # type: ignore[no-untyped-def]
+    u, y = runs
+    real = _noisy(y, 7)
+    real[:, 50:58, 2] = np.nan  # a dropout of the HPFTP speed
+    sim = y.copy()
+    sim[:, :3] = np.nan  # and the simulated record's edge after an alignment shift
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False)
+    cal, held = _split(real, u, sim)
+    att = attribute(cal, held, cands, DT)
+    lag = next(f for f in att.ranking if (f.effect, f.channel) == ("sensor-lag", "s_hpft_rpm"))
+    assert np.isfinite(lag.heldout_nrmse_after)
+    assert not lag.significant
+    assert att.verdict == "unexplained"  # nothing but noise differs

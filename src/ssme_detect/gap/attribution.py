@@ -128,6 +128,25 @@ def candidates(
     return todo, untested
 
 
+def _apply(e: Effect, x: np.ndarray, theta: float, dt: float) -> np.ndarray:
+    """The effect on a channel with gaps: the recursion runs through them on held values,
+    and the gaps stay gaps (a dropout must not spread through a filter)."""
+    assert e.apply is not None
+    gap = ~np.isfinite(x)
+    if not gap.any():
+        return e.apply(x, theta, dt)
+    if gap.all():
+        return x.copy()
+    idx = np.where(~gap, np.arange(x.size), 0)
+    np.maximum.accumulate(idx, out=idx)
+    filled = x[idx]
+    first = int(np.argmax(~gap))
+    filled[:first] = x[first]
+    out = e.apply(filled, theta, dt)
+    out[gap] = np.nan
+    return out
+
+
 def _predict(
     c: Candidate,
     theta: float,
@@ -152,14 +171,14 @@ def _predict(
         for k, t in inputs:
             assert k.effect.apply is not None
             for i in range(uu.shape[0]):
-                uu[i, :, k.index] = k.effect.apply(uu[i, :, k.index], t, dt)
+                uu[i, :, k.index] = _apply(k.effect, uu[i, :, k.index], t, dt)
         out = run(uu)
     else:
         out = y_sim.copy()
     for k, t in steps:
         if k.effect.acts_on == "output" and k.effect.apply is not None:
             for i in range(out.shape[0]):
-                out[i, :, k.index] = k.effect.apply(out[i, :, k.index], t, dt)
+                out[i, :, k.index] = _apply(k.effect, out[i, :, k.index], t, dt)
     return out
 
 

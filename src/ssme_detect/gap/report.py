@@ -86,7 +86,9 @@ def _gap_map(result: GapResult, path: Path) -> Path:
 
     e = result.residual
     sd = np.nanstd(e, axis=(0, 1))
-    z = np.nanmean(np.abs(e) / np.where(sd > 0, sd, 1.0), axis=0)  # (N, p)
+    a = np.abs(e) / np.where(sd > 0, sd, 1.0)
+    n = np.isfinite(a).sum(axis=0)
+    z = np.where(n > 0, np.nansum(a, axis=0) / np.maximum(n, 1), np.nan)  # (N, p)
     fig, ax = plt.subplots(figsize=(9, 0.6 * len(result.outputs) + 1.6), constrained_layout=True)
     extent = (float(result.t_s[0]), float(result.t_s[-1]), -0.5, len(result.outputs) - 0.5)
     im = ax.imshow(z.T, aspect="auto", origin="lower", cmap="magma", extent=extent)

@@ -12,7 +12,8 @@ Per time segment
     on a piecewise-constant cost (``ruptures``, penalty ``penalty`` :math:`\times c\ln N`
     for :math:`c` channels); a segment is *steady* when the inputs vary over it by less than
     ``steady_tol`` of their range and it lasts at least ``min_steady_s``, *transient*
-    otherwise; NRMSE per class.
+    otherwise; NRMSE per class (over the channel's overall standard deviation, so the
+    classes compare on one scale).
 Per operating region
     Quantile bins of a variable (the first output by default) on the real runs; NRMSE
     per bin.
@@ -66,17 +67,24 @@ def _check(real: np.ndarray, sim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r, s
 
 
-def _nrmse(e: np.ndarray, y: np.ndarray) -> np.ndarray:
+def _nrmse(e: np.ndarray, y: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
+    """RMS of ``e`` per channel over ``scale`` (by default the std of ``y`` where ``e``
+    is valid; the segment and region summaries pass the channel's overall std, so that
+    their classes are compared on one scale)."""
     ok = np.isfinite(e) & np.isfinite(y)
     out = np.full(e.shape[-1], np.nan)
     for j in range(e.shape[-1]):
         m = ok[..., j]
         if m.sum() < 2:
             continue
-        sd = float(np.std(y[..., j][m]))
+        sd = float(np.std(y[..., j][m])) if scale is None else float(scale[j])
         rms = float(np.sqrt(np.mean(e[..., j][m] ** 2)))
         out[j] = rms / sd if sd > 0 else np.inf
     return out
+
+
+def _overall_std(y: np.ndarray) -> np.ndarray:
+    return np.array([np.nanstd(y[..., j]) for j in range(y.shape[-1])])
 
 
 def channel_nrmse(real: np.ndarray, sim: np.ndarray) -> np.ndarray:
@@ -142,7 +150,7 @@ def segment_nrmse(
     out: dict[str, Any] = {"segments_s": segs}
     for kind, m in mask.items():
         ee = np.where(m[..., None], e, np.nan)
-        out[kind] = {"nrmse": _nrmse(ee, r).tolist(), "fraction": float(m.mean())}
+        out[kind] = {"nrmse": _nrmse(ee, r, _overall_std(r)).tolist(), "fraction": float(m.mean())}
     return out
 
 
@@ -163,7 +171,7 @@ def region_nrmse(
         m = ok & (v >= lo) & ((v <= hi) if last else (v < hi))
         ee = np.where(m[..., None], e, np.nan)
         bins.append({"lo": float(lo), "hi": float(hi), "fraction": float(m.mean()),
-                     "nrmse": _nrmse(ee, r).tolist()})  # fmt: skip
+                     "nrmse": _nrmse(ee, r, _overall_std(r)).tolist()})  # fmt: skip
     return {"bins": bins}
 
 
