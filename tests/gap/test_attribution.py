@@ -124,7 +124,7 @@ def test_extra_white_noise_is_named_noise_and_shrinks_nothing(runs) -> None:  # 
     assert (att.verdict, att.verdict_channel) == ("noise", "pc_psia")
     top = att.ranking[0]
     # the extra sigma equals the sensor's own: sqrt(rho - 1) sigma0 with rho about 2; from
-    # 800 samples rho has se 2 sqrt(2/800) = 0.1, so sigma is within 5 % (1 se)
+    # 800 samples rho has se 2 sqrt(2/800) = 0.1, so sigma has se 5 %: rel 0.1 is 2 se
     assert top.params["sigma"] == pytest.approx(SIGMA[0], rel=0.1)
     assert top.shrink_ratio == 1.0
 

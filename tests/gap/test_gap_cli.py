@@ -69,6 +69,19 @@ def test_gap_refuses_bad_arguments(tmp_path: Path, capsys) -> None:  # type: ign
     assert "--model must be" in capsys.readouterr().err
     assert main(["gap", "--real", str(real), "--sim", str(sim), "--units", "pc_psia=kPa"]) == 2
     assert "--units entries must be" in capsys.readouterr().err
+    good = ["gap", "--real", str(real), "--sim", str(sim), "--rename", "pc_kpa=pc_psia",
+            "--units", "pc_psia=kPa:psia"]  # fmt: skip
+    assert main([*good, "--region", "thrust"]) == 2
+    assert "region must be an output" in capsys.readouterr().err
+    short = tmp_path / "short"
+    short.mkdir()
+    for f in sorted(real.glob("*.csv")):
+        lines = f.read_text().splitlines()
+        (short / f.name).write_text("\n".join(lines[:40]) + "\n")
+    args = ["gap", "--real", str(short), "--sim", str(sim), "--rename", "pc_kpa=pc_psia",
+            "--units", "pc_psia=kPa:psia"]  # fmt: skip
+    assert main(args) == 2
+    assert "at least 76 valid samples" in capsys.readouterr().err
 
 
 def test_gap_with_the_engine_model_names_a_hidden_actuator_lag(tmp_path: Path) -> None:

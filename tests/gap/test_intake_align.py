@@ -110,10 +110,9 @@ def test_align_paired_runs_by_their_inputs(tmp_path: Path) -> None:
     real = read_runs(tmp_path, **kw)
     sim_dir = tmp_path / "sim"
     sim_dir.mkdir()
-    for i, name in enumerate(real.names):  # the simulator's clock starts 0.2 s early
+    for i, name in enumerate(real.names):  # run 0's simulated record starts 0.2 s late
         df = pd.read_csv(tmp_path / f"{name}.csv")
-        df["t_s"] = df["t_s"] - 0.2 if i == 0 else df["t_s"]
-        df = df.iloc[5:] if i == 0 else df
+        df = df.iloc[5:] if i == 0 else df  # (intake restarts every clock at 0)
         df.to_csv(sim_dir / f"{name}.csv", index=False)
     sim = read_runs(sim_dir, **kw)
     al = align_runs(real, sim)
@@ -123,3 +122,29 @@ def test_align_paired_runs_by_their_inputs(tmp_path: Path) -> None:
     flat = read_runs(tmp_path, **kw)
     flat.u[:] = 50.0  # no transient: the lag cannot be dated
     assert not align_runs(flat, flat).dated.any()
+
+
+def test_edges_and_bad_files(tmp_path: Path) -> None:
+    t = np.arange(0.0, 2.0, 0.01)
+    x = np.where((t >= 0.3) & (t < 1.5), t, np.nan)[:, None]
+    grid, v = resample(t, x, 0.04)
+    assert np.isnan(v[grid < 0.29, 0]).all()  # missing before the first valid sample
+    assert np.isnan(v[grid > 1.5, 0]).all()  # and after the last
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "run0.csv").write_text('t_s,opov_cmd_deg\n0,1\n0.04,"oops')
+    with pytest.raises(DataError, match=r"cannot read|lacks columns|numeric"):
+        read_runs(bad, inputs=INPUTS, outputs=OUTPUTS, dt=0.04)
+    (bad / "run0.csv").write_text("")
+    with pytest.raises(DataError, match="cannot read"):
+        read_runs(bad, inputs=INPUTS, outputs=OUTPUTS, dt=0.04)
+
+
+def test_paired_runs_must_share_names(tmp_path: Path) -> None:
+    _write_real(tmp_path, 2)
+    kw = {"inputs": INPUTS, "outputs": OUTPUTS, "dt": 0.04, "rename": {"PC_kPa": "pc_psia"},
+          "units": {"pc_psia": ("kPa", "psia")}}  # fmt: skip
+    real = read_runs(tmp_path, **kw)
+    other = real.subset([1, 0])
+    with pytest.raises(DataError, match="pair real run for run by name"):
+        align_runs(real, other)

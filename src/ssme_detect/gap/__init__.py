@@ -13,15 +13,18 @@ the downstream effect on the detectors and the classifier.
 """
 
 from .align import Alignment, align_runs, estimate_lag
+from .diagnosis import GapResult, diagnose_gap
 from .intake import RealRuns, read_runs, resample
 from .units import UNITS, convert
 
 __all__ = [
     "UNITS",
     "Alignment",
+    "GapResult",
     "RealRuns",
     "align_runs",
     "convert",
+    "diagnose_gap",
     "estimate_lag",
     "read_runs",
     "resample",

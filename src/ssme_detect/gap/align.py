@@ -105,8 +105,13 @@ def align_runs(
             f"sim must pair real run for run with the same columns; got {sim.n_runs} runs of "
             f"{sim.inputs + sim.outputs} against {real.n_runs} of {real.inputs + real.outputs}"
         )
+    if sim.names != real.names:
+        raise DataError(
+            f"sim must pair real run for run by name; got {list(sim.names)} against "
+            f"{list(real.names)}"
+        )
     n = min(real.t_s.size, sim.t_s.size)
-    max_lag = max(round(max_lag_s / real.dt), 1)
+    max_lag = min(max(round(max_lag_s / real.dt), 1), n - 2)
     u, y = np.full_like(real.u, np.nan), np.full_like(real.y, np.nan)
     lags, peaks = np.zeros(real.n_runs), np.zeros(real.n_runs)
     for i in range(real.n_runs):

@@ -274,7 +274,9 @@ def _pair(
                 channel_nrmse(h_real, _predict(c2, t2, h_u, h_sim, dt, simulate, [(c1, t1)]))
             )
         )
-        if single / after < min_shrink or (out is not None and ev <= out["evidence"]):
+        if not (np.isfinite(after) and after > 0) or single / after < min_shrink:
+            continue
+        if out is not None and ev <= out["evidence"]:
             continue
         out = {
             "effects": [

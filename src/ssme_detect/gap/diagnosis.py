@@ -34,6 +34,8 @@ from .where import band_coherence, channel_nrmse, correlations, region_nrmse, se
 
 __all__ = ["BANDS_HZ", "GapResult", "diagnose_gap"]
 
+#: Fewest valid samples in the longest run (25 correlation lags, 25 FIR taps, and more).
+MIN_SAMPLES = 76
 #: Frequency bands [Hz] of the coherence summary.
 BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 0.3), (0.3, 1.0), (1.0, 3.0), (3.0, 12.5))
 
@@ -117,6 +119,18 @@ def diagnose_gap(
         raise ConfigError("give exactly one of sim (paired runs) or simulator (a model to re-run)")
     if not isinstance(heldout_every, int) or heldout_every < 2:
         raise ConfigError(f"heldout_every must be an integer >= 2; got {heldout_every!r}")
+    if region is not None and region not in real.outputs:
+        raise ConfigError(f"region must be an output among {list(real.outputs)}; got {region!r}")
+    n_valid = np.isfinite(real.y).all(axis=2).sum(axis=1)
+    if int(n_valid.max()) < MIN_SAMPLES:
+        raise DataError(
+            f"runs must hold at least {MIN_SAMPLES} valid samples ({MIN_SAMPLES * real.dt:g} s at "
+            f"{real.dt:g} s) for the correlation lags and the model-error taps; the longest "
+            f"has {int(n_valid.max())}"
+        )
+    empty = [o for j, o in enumerate(real.outputs) if not np.isfinite(real.y[..., j]).any()]
+    if empty:
+        raise DataError(f"output columns {empty} hold no valid sample in any run")
     where: dict[str, Any] = {}
     if sim is not None:
         al = align_runs(real, sim, max_lag_s=max_lag_s)
@@ -141,8 +155,6 @@ def diagnose_gap(
     where["worst_channel"] = real.outputs[int(np.nanargmax(nrmse))]
     where["segments"] = segment_nrmse(real.y, y_sim, real.u, real.dt)
     rj = real.outputs.index(region) if region is not None else 0
-    if region is not None and region not in real.outputs:
-        raise ConfigError(f"region must be an output among {list(real.outputs)}; got {region!r}")
     where["regions"] = {
         "variable": real.outputs[rj],
         **region_nrmse(real.y, y_sim, real.y[..., rj]),

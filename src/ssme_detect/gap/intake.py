@@ -111,6 +111,9 @@ def resample(
         exact = np.abs(tv[right] - grid) <= 1e-9 * max(1.0, span)
         wide = (tv[right] - tv[left]) > gap + 1e-12
         vals[wide & ~exact] = np.nan
+        # before the first or after the last valid sample: missing, not the edge value
+        tol = 1e-9 * max(1.0, span)
+        vals[(grid < tv[0] - tol) | (grid > tv[-1] + tol)] = np.nan
         out[:, j] = vals
     return grid, out
 
@@ -136,17 +139,23 @@ def _hold(u: np.ndarray) -> tuple[np.ndarray, int]:
 def _frames(path: Path, run_column: str) -> list[tuple[str, Any]]:
     import pandas as pd
 
+    def read(f: Path) -> Any:
+        try:
+            return pd.read_parquet(f) if f.suffix in (".parquet", ".pq") else pd.read_csv(f)
+        except (ValueError, OSError) as exc:  # pandas' EmptyDataError/ParserError are ValueErrors
+            raise DataError(f"cannot read {str(f)!r}: {exc}") from None
+
     if path.is_dir():
         files = sorted(path.glob("*.csv"))
         if not files:
             raise DataError(f"the folder {str(path)!r} holds no .csv file")
-        return [(f.stem, pd.read_csv(f)) for f in files]
+        return [(f.stem, read(f)) for f in files]
     if not path.exists():
         raise DataError(f"real data {str(path)!r} does not exist")
     if path.suffix == ".csv":
-        return [(path.stem, pd.read_csv(path))]
+        return [(path.stem, read(path))]
     if path.suffix in (".parquet", ".pq"):
-        df = pd.read_parquet(path)
+        df = read(path)
         if run_column not in df.columns:
             raise DataError(
                 f"a Parquet file needs a {run_column!r} column naming each row's run; columns "
@@ -202,6 +211,9 @@ def read_runs(
     names, grids, us, ys, report = [], [], [], [], []
     for name, df in _frames(Path(path), run_column):
         df = df.rename(columns=mapping)
+        dup = sorted({c for c in df.columns if list(df.columns).count(c) > 1})
+        if dup:
+            raise DataError(f"run {name!r} has columns {dup} twice after the renames {mapping}")
         need = ["t_s", *ins, *outs]
         missing = [c for c in need if c not in df.columns]
         if missing:
@@ -223,6 +235,10 @@ def read_runs(
             arr[:, j] = convert(arr[:, j], str(pair[0]), str(pair[1]))
             applied[col] = f"{pair[0]} -> {pair[1]}"
         grid, vals = resample(arr[:, 0], arr[:, 1:], dt, max_gap_s)
+        if grid.size < 2:
+            raise DataError(
+                f"run {name!r} spans {arr[-1, 0] - arr[0, 0]:g} s, less than dt = {dt:g} s"
+            )
         u, n_held = _hold(vals[:, : len(ins)])
         y = vals[:, len(ins) :]
         names.append(name)
