@@ -712,9 +712,9 @@ def gap(
         if not sep:
             raise ConfigError(f"--units entries must be COLUMN=FILE_UNIT:MODEL_UNIT; got {spec!r}")
         conv[col] = (a, b)
-    kw = {"inputs": ins, "outputs": outs, "dt": dt, "rename": _pairs(rename, "--rename"),
-          "units": conv}  # fmt: skip
-    real_runs = read_runs(real, **kw)  # type: ignore[arg-type]
+    real_runs = read_runs(
+        real, inputs=ins, outputs=outs, dt=dt, rename=_pairs(rename, "--rename"), units=conv
+    )
     noise = {c: DEFAULT_NOISE[c] ** 2 for c in outs if c in DEFAULT_NOISE}
     if sim is not None:
         # --rename and --units describe the real files; the simulated ones are the model's
