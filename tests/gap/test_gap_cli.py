@@ -56,6 +56,10 @@ def test_gap_on_paired_files_names_a_hidden_sensor_lag(tmp_path: Path) -> None:
     assert top["params"]["tau"] == pytest.approx(0.15, rel=0.2)
     assert top["shrink_ratio"] > 1.2
     assert doc["where"]["worst_channel"] == "pc_psia"
+    regions = doc["where"]["regions"]
+    assert set(regions) == {"pc_psia", "mr"}
+    assert len(regions["mr"]) == 4  # quartile bins, each with its share and NRMSE
+    assert sum(b["fraction"] for b in regions["pc_psia"]) == pytest.approx(1.0, abs=0.02)
     assert {u["effect"] for u in doc["untested"]} >= {"actuator-lag", "turbine-efficiency"}
     for f in ("gap.md", "gap_map.png", "model_error_bode.png"):
         assert (rep / f).stat().st_size > 0

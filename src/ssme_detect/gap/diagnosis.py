@@ -104,8 +104,8 @@ def diagnose_gap(
     noise_var
         Known sensor noise variance per output (enables the ``noise`` candidate).
     region
-        The output whose quantile bins define the operating regions (the first output by
-        default).
+        The output whose quantile bins define the operating regions (by default Pc and MR
+        where the runs have them, else the first output).
     heldout_every
         Every this-many-th run is held out.
     exclude
@@ -154,10 +154,15 @@ def diagnose_gap(
     where["channels"] = dict(zip(real.outputs, nrmse.tolist(), strict=True))
     where["worst_channel"] = real.outputs[int(np.nanargmax(nrmse))]
     where["segments"] = segment_nrmse(real.y, y_sim, real.u, real.dt)
-    rj = real.outputs.index(region) if region is not None else 0
+    # operating regions: quantile bins of the named output, or of Pc and of MR (the
+    # quantities the SSME's operating point is set by), or of the first output
+    if region is not None:
+        names = [region]
+    else:
+        names = [c for c in ("pc_psia", "mr") if c in real.outputs] or [real.outputs[0]]
     where["regions"] = {
-        "variable": real.outputs[rj],
-        **region_nrmse(real.y, y_sim, real.y[..., rj]),
+        name: region_nrmse(real.y, y_sim, real.y[..., real.outputs.index(name)])["bins"]
+        for name in names
     }
     coh = band_coherence(e, real.u, real.dt, BANDS_HZ)
     where["coherence"] = {
