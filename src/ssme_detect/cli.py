@@ -716,16 +716,15 @@ def gap(
         real, inputs=ins, outputs=outs, dt=dt, rename=_pairs(rename, "--rename"), units=conv
     )
     noise = {c: DEFAULT_NOISE[c] ** 2 for c in outs if c in DEFAULT_NOISE}
-    if sim is not None:
-        # --rename and --units describe the real files; the simulated ones are the model's
-        sim_runs = read_runs(sim, inputs=ins, outputs=outs, dt=dt)
-        result = diagnose_gap(real_runs, sim=sim_runs, noise_var=noise, region=region)
-    else:
-        assert model is not None
+    if model is not None:
         simulator, is_engine = model_simulator(model, real_runs)
         result = diagnose_gap(
             real_runs, simulator=simulator, engine=is_engine, noise_var=noise, region=region
         )
+    else:  # exactly one of --sim and --model was checked above
+        # --rename and --units describe the real files; the simulated ones are the model's
+        sim_runs = read_runs(cast(Path, sim), inputs=ins, outputs=outs, dt=dt)
+        result = diagnose_gap(real_runs, sim=sim_runs, noise_var=noise, region=region)
     doc = result.to_dict()
     doc["intake"] = real_runs.report
     config = {"command": "gap", "real": str(real), "sim": None if sim is None else str(sim),

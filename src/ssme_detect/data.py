@@ -149,6 +149,13 @@ class RunBatch:
         for i in range(len(self)):
             yield self[i]
 
+    def noise_free(self) -> np.ndarray:
+        """The noise-free values ``(n_runs, n_samples, n_columns)``; DataError if none
+        were kept."""
+        if self.truth is None:
+            raise DataError("this batch kept no noise-free values (truth is None)")
+        return self.truth
+
     def select(self, names: Sequence[str], *, truth: bool = False) -> np.ndarray:
         """Columns ``names`` of every run: ``(n_runs, n_samples, len(names))``."""
         idx = [self.columns.index(n) if n in self.columns else -1 for n in names]

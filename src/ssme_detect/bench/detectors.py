@@ -103,7 +103,8 @@ class DetectorDesign:
             ]
             return DetectorBank(members, names=_VALVES, restart=restart)
         if self.test == "glr":
-            assert self.signature is not None
+            if self.signature is None:
+                raise ConfigError(f"{self.name}: a GLR design needs a signature; got None")
             w = int(self.signature.shape[0])
             return GLR(self.cov, h, window=w, signature=self.signature, restart=restart)
         raise ConfigError(f"unknown test {self.test!r}")

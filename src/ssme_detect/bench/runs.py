@@ -100,8 +100,7 @@ def nominal_truth(cond: Condition, settings: CampaignSettings) -> np.ndarray:
         dt=settings.dt,
         noise="none",
     )
-    assert batch.truth is not None
-    return np.asarray(batch.truth[0])
+    return np.asarray(batch.noise_free()[0])
 
 
 def _schedule(cond: Condition, settings: CampaignSettings) -> np.ndarray:
@@ -154,13 +153,13 @@ def fault_runs(
     batch = simulate_batch(
         scen, duration=settings.duration_s, dt=dt, noise=sensor_model(cond.noise)
     )
-    assert batch.truth is not None
+    truth_all = batch.noise_free()
     binds = np.empty(len(cases), dtype=np.intp)
     for i, (c, meta) in enumerate(zip(cases, batch.metas, strict=True)):
         k0 = round(c.onset_s / dt)
         if c.label.endswith("-frozen"):
             j = _IDX["opov_pos_deg"] if c.label.startswith("opov") else _IDX["fpov_pos_deg"]
-            gap = np.abs(batch.truth[i, k0:, j] - truth[k0:, j])
+            gap = np.abs(truth_all[i, k0:, j] - truth[k0:, j])
             hit = np.nonzero(gap >= FROZEN_BIND_DEG)[0]
             binds[i] = k0 + int(hit[0]) if hit.size else -1
         else:
@@ -170,10 +169,7 @@ def fault_runs(
     # what the sensors would read without noise: the process outputs plus any sensor fault
     t = np.arange(vals.shape[1]) * dt
     clean = np.stack(
-        [
-            SensorModel.none().apply(t, batch.truth[i], COLUMNS, sc.faults)
-            for i, sc in enumerate(scen)
-        ]
+        [SensorModel.none().apply(t, truth_all[i], COLUMNS, sc.faults) for i, sc in enumerate(scen)]
     )
     return RunArrays(
         u=vals[:, :, _U],

@@ -32,6 +32,7 @@ import numpy as np
 from ..detect.kalman_scheduled import ScheduledKalman
 from ..engine.plant import PAPER_OUTPUTS
 from ..engine.sensors import DEFAULT_NOISE
+from ..errors import ConfigError
 from ..ident.linked import LinkedModel
 from ..residuals import StateSpaceModel, StateVariableFilter
 from .runs import RunArrays
@@ -76,6 +77,11 @@ def fit_kalman(
     :math:`\overline{\log\det S_k + \gamma_k^\top S_k^{-1}\gamma_k}` over ``grid``,
     on fault-free ``runs`` (samples from ``skip`` on).
     """
+    if not grid or not runs:
+        raise ConfigError(
+            f"fit_kalman needs candidate levels and fault-free runs; got {len(grid)} and "
+            f"{len(runs)}"
+        )
     r_cov = _noise_cov(noise_level)
     best: tuple[float, float] | None = None
     for q in grid:
@@ -92,7 +98,8 @@ def fit_kalman(
         nll = total / max(count, 1)
         if best is None or nll < best[0]:
             best = (nll, float(q))
-    assert best is not None
+    if best is None:  # unreachable: the grid is not empty
+        raise ConfigError("fit_kalman found no candidate level")
     return ScheduledKalman(linked, best[1], r_cov), best[1]
 
 

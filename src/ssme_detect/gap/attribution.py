@@ -46,6 +46,7 @@ from scipy.optimize import minimize_scalar
 
 from ..errors import ConfigError
 from .effects import EFFECTS, Effect
+from .intake import hold_gaps
 from .where import channel_nrmse
 
 __all__ = ["Attribution", "Candidate", "Fit", "attribute", "candidates"]
@@ -131,18 +132,14 @@ def candidates(
 def _apply(e: Effect, x: np.ndarray, theta: float, dt: float) -> np.ndarray:
     """The effect on a channel with gaps: the recursion runs through them on held values,
     and the gaps stay gaps (a dropout must not spread through a filter)."""
-    assert e.apply is not None
+    if e.apply is None:
+        raise ConfigError(f"effect {e.name!r} does not act on a signal (it needs the engine)")
     gap = ~np.isfinite(x)
     if not gap.any():
         return e.apply(x, theta, dt)
     if gap.all():
         return x.copy()
-    idx = np.where(~gap, np.arange(x.size), 0)
-    np.maximum.accumulate(idx, out=idx)
-    filled = x[idx]
-    first = int(np.argmax(~gap))
-    filled[:first] = x[first]
-    out = e.apply(filled, theta, dt)
+    out = e.apply(hold_gaps(x), theta, dt)
     out[gap] = np.nan
     return out
 
@@ -163,13 +160,17 @@ def _predict(
     inputs = [(k, t) for k, t in steps if k.effect.acts_on == "input"]
     process = [(k, t) for k, t in steps if k.effect.acts_on == "engine"]
     if inputs or process:
-        assert simulate is not None
+        if simulate is None:
+            names = sorted({k.effect.name for k, _ in [*inputs, *process]})
+            raise ConfigError(
+                f"effects {names} act on the inputs or the engine: they need a simulator "
+                "to re-run; got None"
+            )
         run = simulate
         for k, t in process:
             run = run.with_effect(k.effect.name, t)  # type: ignore[attr-defined]
         uu = u.copy()
         for k, t in inputs:
-            assert k.effect.apply is not None
             for i in range(uu.shape[0]):
                 uu[i, :, k.index] = _apply(k.effect, uu[i, :, k.index], t, dt)
         out = run(uu)

@@ -140,8 +140,7 @@ def diagnose_gap(
             "input_correlation": al.peak.tolist(),
             "dated": al.dated.tolist(),
         }
-    else:
-        assert simulator is not None
+    elif simulator is not None:
         y_sim = np.asarray(simulator(real.u), dtype=np.float64)
         if y_sim.shape != real.y.shape:
             raise DataError(f"the simulator returned {y_sim.shape}; expected {real.y.shape}")

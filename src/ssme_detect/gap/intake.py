@@ -25,7 +25,7 @@ from .._validate import check_positive
 from ..errors import ConfigError, DataError, describe
 from .units import convert
 
-__all__ = ["RealRuns", "read_runs", "resample"]
+__all__ = ["RealRuns", "hold_gaps", "read_runs", "resample"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,21 +118,27 @@ def resample(
     return grid, out
 
 
+def hold_gaps(x: np.ndarray) -> np.ndarray:
+    """``x`` ``(N,)`` with every gap (non-finite sample) holding the last valid value, and
+    the leading gap the first one; ``x`` unchanged if it holds no valid sample."""
+    ok = np.isfinite(x)
+    if ok.all() or not ok.any():
+        return np.array(x, dtype=np.float64, copy=True)
+    idx = np.where(ok, np.arange(x.size), 0)
+    np.maximum.accumulate(idx, out=idx)
+    out = np.asarray(x, dtype=np.float64)[idx]
+    out[: int(np.argmax(ok))] = x[int(np.argmax(ok))]
+    return out
+
+
 def _hold(u: np.ndarray) -> tuple[np.ndarray, int]:
     """Inputs held over their dropouts (forward, then backward at the start)."""
     out = u.copy()
     n_missing = int(np.isnan(out).sum())
     for j in range(out.shape[1]):
-        col = out[:, j]
-        ok = np.isfinite(col)
-        if not ok.any():
+        if not np.isfinite(out[:, j]).any():
             raise DataError(f"input column {j} holds no valid sample")
-        idx = np.where(ok, np.arange(col.size), 0)
-        np.maximum.accumulate(idx, out=idx)
-        col = col[idx]
-        first = int(np.argmax(ok))
-        col[:first] = col[first]
-        out[:, j] = col
+        out[:, j] = hold_gaps(out[:, j])
     return out, n_missing
 
 

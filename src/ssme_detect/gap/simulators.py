@@ -117,8 +117,7 @@ class EngineSimulator:
         ]
         batch = simulate_batch(scen, duration=n * self.dt, dt=self.dt, noise="none",
                                model=self._model)  # fmt: skip
-        assert batch.truth is not None
-        return np.asarray(batch.truth[:, :, self._idx])
+        return np.asarray(batch.noise_free()[:, :, self._idx])
 
 
 def engine_simulator(dt: float, outputs: Sequence[str], inputs: Sequence[str]) -> EngineSimulator:
