@@ -171,3 +171,12 @@ def test_parquet_write_failure_leaves_nothing(
     with pytest.raises(RuntimeError, match="boom"):
         RunBatch.from_runs([_run()]).to_parquet(tmp_path / "b.parquet")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_noise_free_values_are_required_where_asked() -> None:
+    t = np.arange(3) * 0.04
+    b = RunBatch(t, np.zeros((1, 3, 1)), ("x",), ("-",), ({},))
+    with pytest.raises(DataError, match="kept no noise-free values"):
+        b.noise_free()
+    kept = RunBatch(t, np.zeros((1, 3, 1)), ("x",), ("-",), ({},), np.ones((1, 3, 1)))
+    assert kept.noise_free().sum() == 3.0

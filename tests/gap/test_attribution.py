@@ -159,3 +159,16 @@ def test_a_dropout_does_not_spread_through_a_filter_candidate(runs) -> None:  # 
     assert np.isfinite(lag.heldout_nrmse_after)
     assert not lag.significant
     assert att.verdict == "unexplained"  # nothing but noise differs
+
+
+def test_input_effects_without_a_simulator_are_refused(runs) -> None:  # type: ignore[no-untyped-def]
+    from ssme_detect.errors import ConfigError
+
+    u, y = runs
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=True)
+    lag = [c for c in cands if c.effect.name == "actuator-lag"]
+    cal, held = _split(_noisy(y, 9), u, y)
+    with pytest.raises(
+        ConfigError, match=r"act on the inputs or the engine: they need a simulator"
+    ):
+        attribute(cal, held, lag, DT)
