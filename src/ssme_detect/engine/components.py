@@ -66,6 +66,7 @@ __all__ = [
     "orifice",
     "pump_flow",
     "pump_power",
+    "servo_rate",
     "sqrt_reg",
     "turbine",
     "valve_area",
@@ -174,3 +175,22 @@ def actuator_rate(cmd: float, pos: float, tau: float, rate: float) -> float:
     """Position rate of a rate-limited first-order actuator (smooth saturation)."""
     v = (cmd - pos) / tau
     return rate * math.tanh(v / rate)
+
+
+@njit(cache=True)
+def servo_rate(cmd: float, pos: float, tau: float, rate: float, play: float) -> float:
+    r"""Position rate of a servo with play: :func:`actuator_rate` on the position error
+    less a dead zone of width ``play``,
+    :math:`e' = \operatorname{sign}(e)\max(|e| - w/2, 0)`, so the valve stops
+    :math:`w/2` short of its command in the direction of motion and holds over a
+    reversal until the command has moved :math:`w` (backlash in the linkage); ``play``
+    0 is :func:`actuator_rate` exactly."""
+    e = cmd - pos
+    half = 0.5 * play
+    if e > half:
+        e -= half
+    elif e < -half:
+        e += half
+    else:
+        e = 0.0
+    return actuator_rate(pos + e, pos, tau, rate)

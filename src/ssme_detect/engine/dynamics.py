@@ -24,9 +24,12 @@ the fuel bypass, and empties through the choked throat:
 .. math::  \dot m_\mathrm{noz} = \frac{p_c A_t}{c^*(MR_c, p_c)} .
 
 Valves: OPOV and FPOV follow their (possibly faulted) commands through rate-limited
-first-order actuators; the CCV follows its mainstage schedule, a function of the
-chamber pressure in percent of rated power level (fully open at and above
-``C_CCV_P_HI``, ``C_CCV_MIN`` open at and below ``C_CCV_P_LO``).
+first-order actuators (:func:`~ssme_detect.engine.components.servo_rate`; each valve's
+servo may carry imperfections, none by default: an added time constant
+``C_*POV_TAU_X``, a lower slew rate ``C_*POV_SLEW``, play ``C_*POV_PLAY``, and a
+flow-characteristic exponent factor ``C_*POV_K_X``); the CCV follows its mainstage
+schedule, a function of the chamber pressure in percent of rated power level (fully open
+at and above ``C_CCV_P_HI``, ``C_CCV_MIN`` open at and below ``C_CCV_P_LO``).
 
 Faults act inside these equations: a stuck valve cannot be commanded above its
 severity, a frozen valve stops moving, a drifting valve's command drifts, a turbine
@@ -41,7 +44,7 @@ import numpy as np
 from numba import njit
 
 from . import layout as L
-from .components import actuator_rate, pump_power, turbine, valve_area
+from .components import actuator_rate, pump_power, servo_rate, turbine, valve_area
 from .network import solve_fuel, solve_ox
 from .thermo import lookup
 
@@ -136,8 +139,8 @@ def rhs(
     th_f = x[L.X_FPOV]
     ccv = x[L.X_CCV]
 
-    a_o = valve_area(th_o, c[L.C_A_OPOV], c[L.C_TH_OPOV_D], c[L.C_VALVE_K])
-    a_f = valve_area(th_f, c[L.C_A_FPOV], c[L.C_TH_FPOV_D], c[L.C_VALVE_K])
+    a_o = valve_area(th_o, c[L.C_A_OPOV], c[L.C_TH_OPOV_D], c[L.C_VALVE_K] * c[L.C_OPOV_K_X])
+    a_f = valve_area(th_f, c[L.C_A_FPOV], c[L.C_TH_FPOV_D], c[L.C_VALVE_K] * c[L.C_FPOV_K_X])
     leak_o = c[L.C_A_LEAK_O] * fault[L.F_OX_LEAK] if t_sw >= fault[L.F_OX_LEAK_T] else 0.0
     leak_f = c[L.C_A_LEAK_F] * fault[L.F_FUEL_LEAK] if t_sw >= fault[L.F_FUEL_LEAK_T] else 0.0
     loss_f = fault[L.F_HPFT_EFF] if t_sw >= fault[L.F_HPFT_EFF_T] else 0.0
@@ -265,11 +268,17 @@ def rhs(
     tau = c[L.C_ACT_TAU]
     rate = c[L.C_ACT_RATE]
     xdot[L.X_OPOV] = (
-        0.0 if t_sw >= fault[L.F_OPOV_FROZEN_T] else actuator_rate(ce_o, th_o, tau, rate)
-    )
+        0.0
+        if t_sw >= fault[L.F_OPOV_FROZEN_T]
+        else servo_rate(ce_o, th_o, tau + c[L.C_OPOV_TAU_X], min(rate, c[L.C_OPOV_SLEW]),
+                        c[L.C_OPOV_PLAY])
+    )  # fmt: skip
     xdot[L.X_FPOV] = (
-        0.0 if t_sw >= fault[L.F_FPOV_FROZEN_T] else actuator_rate(ce_f, th_f, tau, rate)
-    )
+        0.0
+        if t_sw >= fault[L.F_FPOV_FROZEN_T]
+        else servo_rate(ce_f, th_f, tau + c[L.C_FPOV_TAU_X], min(rate, c[L.C_FPOV_SLEW]),
+                        c[L.C_FPOV_PLAY])
+    )  # fmt: skip
     xdot[L.X_CCV] = actuator_rate(ccv_schedule(p_c, c), ccv, c[L.C_CCV_TAU], c[L.C_CCV_RATE])
 
     if want_aux:

@@ -37,6 +37,10 @@ from .dynamics import N_WORK, rhs
 
 __all__ = ["N_CTRL_HEAD", "STATUS_NETWORK", "STATUS_NONFINITE", "integrate_batch"]
 
+# numba caches this file's kernels keyed on this file alone, with the equations of
+# dynamics.py and components.py compiled in: a change there must come with a new
+# version here, or a stale cache would run the old equations.
+KERNEL_VERSION = 2  # 2: per-valve servo imperfections (play, added lag, slew, characteristic)
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 STATUS_NETWORK = 1
 STATUS_NONFINITE = 2

@@ -101,8 +101,18 @@ N_SCRATCH = 3
     C_PC_RPL,  # chamber pressure at 100% rated power level [Pa]
     C_VALVE_MAX,  # full travel of OPOV and FPOV [deg]
     C_DP_REG,  # orifice regularisation pressure [Pa]
-) = range(62)
-N_COEF = 62
+    # actuator imperfections per valve (none by default: the gap tool's blind check
+    # hides them in the integration, and they model a worn servo)
+    C_OPOV_K_X,  # OPOV valve-characteristic exponent factor [-] (1)
+    C_FPOV_K_X,  # FPOV valve-characteristic exponent factor [-] (1)
+    C_OPOV_TAU_X,  # OPOV servo time constant added [s] (0)
+    C_FPOV_TAU_X,  # FPOV servo time constant added [s] (0)
+    C_OPOV_SLEW,  # OPOV slew-rate limit [deg/s] (inf: the actuator's own)
+    C_FPOV_SLEW,  # FPOV slew-rate limit [deg/s] (inf)
+    C_OPOV_PLAY,  # OPOV servo play (dead zone width of the position error) [deg] (0)
+    C_FPOV_PLAY,  # FPOV servo play [deg] (0)
+) = range(70)
+N_COEF = 70
 
 # --- faults (one row per run) -----------------------------------------------
 (

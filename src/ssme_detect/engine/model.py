@@ -8,12 +8,13 @@ for linearisation and for reference integrators such as ``scipy.integrate.solve_
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
-from ..errors import SimulationError
+from ..errors import ConfigError, SimulationError
 from . import layout as L
 from .dynamics import N_WORK, rhs
 from .faults import Fault, fault_vector
@@ -47,6 +48,22 @@ class EngineModel:
     def coef(self) -> np.ndarray:
         """Coefficient vector of the compiled kernel."""
         return self.calibration.coef
+
+    def off_design(self, changes: Mapping[int, float]) -> EngineModel:
+        """A copy of this engine with coefficients ``{layout.C_*: value}`` changed after
+        calibration, without recalibrating: the engine runs off the design its
+        calibration assumed, as a real engine does when the model's values are wrong
+        (a worn turbine, other inlet pressures, a servo's imperfections)."""
+        from dataclasses import replace
+
+        coef = self.calibration.coef.copy()
+        for slot, value in changes.items():
+            if not (isinstance(slot, int) and 0 <= slot < L.N_COEF):
+                raise ConfigError(f"changes keys must be layout.C_* slots; got {slot!r}")
+            coef[slot] = float(value)
+        model = EngineModel(self.params, self.table)
+        model.__dict__["calibration"] = replace(self.calibration, coef=coef)  # the cached value
+        return model
 
     @cached_property
     def thermo_grid(self) -> np.ndarray:

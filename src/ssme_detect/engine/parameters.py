@@ -310,6 +310,8 @@ def _calibrate_cached(p: EngineParameters, tab: ThermoTable) -> Calibration:
     c[L.C_TH_OPOV_D] = p.opov_design_deg
     c[L.C_TH_FPOV_D] = p.fpov_design_deg
     c[L.C_VALVE_K] = p.valve_exponent
+    c[L.C_OPOV_K_X] = c[L.C_FPOV_K_X] = 1.0
+    c[L.C_OPOV_SLEW] = c[L.C_FPOV_SLEW] = math.inf
     c[L.C_A_COOL] = m_fu / math.sqrt(2.0 * rho_f * (p_fd - p_fm))  # not regularised in the kernel
     c[L.C_COOL_NOZ] = p.cool_nozzle_share
     c[L.C_A_FFPB] = cda(f_fpb, rho_f, p_fm - p_fpb)

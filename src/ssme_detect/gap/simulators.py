@@ -48,18 +48,18 @@ def off_design_engine(
     efficiency lowered by ``hpft_efficiency_loss`` (a fraction) and both pump inlet
     pressures offset by ``inlet_offset_psia``, without recalibrating (so the change shows,
     as it would on a real engine whose model assumed the design values)."""
-    from dataclasses import replace
-
     from ..engine import EngineModel
     from ..engine import layout as L
 
     model = EngineModel()
-    coef = model.calibration.coef.copy()
-    coef[L.C_ETAT_F] *= 1.0 - hpft_efficiency_loss
-    coef[L.C_P_OI] += inlet_offset_psia * L.PSI
-    coef[L.C_P_FI] += inlet_offset_psia * L.PSI
-    model.__dict__["calibration"] = replace(model.calibration, coef=coef)  # the cached value
-    return model
+    c = model.coef
+    return model.off_design(
+        {
+            L.C_ETAT_F: c[L.C_ETAT_F] * (1.0 - hpft_efficiency_loss),
+            L.C_P_OI: c[L.C_P_OI] + inlet_offset_psia * L.PSI,
+            L.C_P_FI: c[L.C_P_FI] + inlet_offset_psia * L.PSI,
+        }
+    )
 
 
 class EngineSimulator:
