@@ -44,11 +44,12 @@ def test_library_has_the_named_effects() -> None:
     x = np.r_[np.zeros(10), np.ones(30)]
     for e in EFFECTS.values():  # the null value leaves a signal unchanged
         if e.apply is not None:
-            np.testing.assert_allclose(e.apply(x, e.null, DT), x)
+            ref = {"max": x.max(), "mean": x.mean(), None: 0.0}[e.reference]
+            np.testing.assert_allclose(e.apply(x, e.null, DT, ref), x)
     # deadband catches up with the command, backlash stays half its width behind
     ramp = np.linspace(0.0, 1.0, 41)
-    assert effect("actuator-deadband").apply(ramp, 0.1, DT)[-1] == pytest.approx(1.0, abs=0.1)
-    assert effect("actuator-backlash").apply(ramp, 0.1, DT)[-1] == pytest.approx(0.95)
+    assert effect("actuator-deadband").apply(ramp, 0.1, DT, 0.0)[-1] == pytest.approx(1.0, abs=0.1)
+    assert effect("actuator-backlash").apply(ramp, 0.1, DT, 0.0)[-1] == pytest.approx(0.95)
 
 
 @pytest.mark.parametrize(
@@ -59,7 +60,7 @@ def test_a_hidden_sensor_effect_is_named(runs, name: str, channel: int, theta: f
     u, y = runs
     hidden = y.copy()
     for i in range(y.shape[0]):
-        hidden[i, :, channel] = effect(name).apply(y[i, :, channel], theta, DT)
+        hidden[i, :, channel] = effect(name).apply(y[i, :, channel], theta, DT, 0.0)
     real = _noisy(hidden, 1)
     cands, untested = candidates(INPUTS, OUTPUTS, resimulate=False)
     assert {
@@ -103,7 +104,7 @@ def test_an_actuator_lag_is_told_from_sensor_lags(runs, linked_model) -> None:  
     y = sim(u)
     lagged = u.copy()
     for i in range(u.shape[0]):
-        lagged[i, :, 0] = effect("actuator-lag").apply(u[i, :, 0], 0.15, DT)
+        lagged[i, :, 0] = effect("actuator-lag").apply(u[i, :, 0], 0.15, DT, 0.0)
     real = _noisy(sim(lagged), 3)
     cands, untested = candidates(INPUTS, OUTPUTS, resimulate=True)
     assert not [x for x in untested if x["effect"] == "actuator-lag"]
@@ -133,7 +134,7 @@ def test_two_effects_are_found_as_a_pair(runs) -> None:  # type: ignore[no-untyp
     u, y = runs
     hidden = y.copy()
     for i in range(y.shape[0]):
-        hidden[i, :, 0] = effect("sensor-lag").apply(y[i, :, 0], 0.2, DT)
+        hidden[i, :, 0] = effect("sensor-lag").apply(y[i, :, 0], 0.2, DT, 0.0)
         hidden[i, :, 1] = y[i, :, 1] + 0.05  # and a bias on MR
     real = _noisy(hidden, 6)
     cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False)

@@ -8,7 +8,7 @@ actuators, a 50 Hz Pc/MR controller, faults and a sensor layer. See docs/engine.
 
 from .analysis import Linearization, StepResponse, linearize, step_response
 from .faults import FAULT_MODES, Fault, FaultMode, parse_fault, parse_faults
-from .model import EngineModel
+from .model import EngineModel, default_engine
 from .parameters import EngineParameters, calibrate, parameter_table
 from .plant import PAPER_OUTPUTS, SSMEPlant
 from .profiles import (
@@ -54,6 +54,7 @@ __all__ = [
     "ThermoTable",
     "TrimPoint",
     "calibrate",
+    "default_engine",
     "flight_profile",
     "linearize",
     "load_thermo_table",

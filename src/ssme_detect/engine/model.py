@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -21,7 +21,7 @@ from .faults import Fault, fault_vector
 from .parameters import Calibration, EngineParameters, calibrate
 from .thermo import ThermoTable, load_thermo_table
 
-__all__ = ["EngineModel"]
+__all__ = ["EngineModel", "default_engine"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,3 +148,9 @@ class EngineModel:
         """Named outputs (``layout.AUX_NAMES``) at state ``x``."""
         aux = self.evaluate(x)[1]
         return {n: float(v) for n, v in zip(L.AUX_NAMES, aux, strict=True)}
+
+
+@lru_cache(maxsize=1)
+def default_engine() -> EngineModel:
+    """The default engine, calibrated once per process (shared: do not mutate it)."""
+    return EngineModel()

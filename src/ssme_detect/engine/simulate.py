@@ -33,7 +33,7 @@ from ..errors import ConfigError, SimulationError, describe
 from . import layout as L
 from .faults import Fault, bind_time, fault_vector, parse_faults
 from .integrate import N_CTRL_HEAD, STATUS_NETWORK, feedforward, integrate_batch
-from .model import EngineModel
+from .model import EngineModel, default_engine
 from .parameters import EngineParameters
 from .profiles import CommandHistory, RequestProfile, flight_profile, paper_profile, steady_profile
 from .sensors import SensorModel
@@ -474,9 +474,8 @@ def _default_length(p: RequestProfile | CommandHistory) -> float:
     raise ConfigError("a one-row command history needs an explicit duration")
 
 
-@lru_cache(maxsize=1)
 def _default_model() -> EngineModel:
-    return EngineModel()
+    return default_engine()
 
 
 @lru_cache(maxsize=256)

@@ -23,22 +23,42 @@ On the held-out runs (split by run) the gap before and after is the NRMSE of
 the outputs (input and process effects), and ``shrink_ratio`` = before / after. A
 candidate is *significant* when its evidence reaches ``threshold`` (10: "very strong" on
 the scale of Kass & Raftery 1995) and its held-out shrink ratio exceeds ``min_shrink``.
-The verdict is the best significant candidate, ``"unexplained"`` when there is none, and
-``"ambiguous"`` when another significant candidate's evidence is within ``tie`` of the
-best (listed in ``tied``). The ranking lists the significant candidates first, each
-group by decreasing evidence. Effects on inputs need a simulator that can be re-run; with
-paired files only they are reported as untested.
 
-A greedy search then covers pairs: with the verdict's effect at its fitted parameter,
-every other candidate is fitted on top of it; the best pair is reported (``pair``) when
-its evidence beats the single effect's by ``threshold`` more (the second parameter must
-earn its :math:`\ln n`) and it shrinks the held-out gap by ``min_shrink`` more.
+A significant candidate *explains* the gap (``adequate``) when what it leaves of it is
+small. With :math:`E = \sum_j (\overline{e_j^2}/\sigma_j^2 - 1)` the held-out gap's
+excess over the sensor noise summed over the outputs (channels of unknown noise in units
+of their unmodified calibration residual, without the 1), ``leftover`` =
+:math:`E_\text{after}/E_\text{before}` and ``leftover_z`` = :math:`E_\text{after}` in
+standard deviations of its noise-only value, :math:`\sqrt{\sum_j 2/n_j}`; the candidate
+explains the gap when ``leftover`` <= ``max_leftover`` (0.2) or ``leftover_z`` <=
+``leftover_z`` (3). This is the open-set test: a candidate that only stands in for an
+effect outside the library leaves a gap the noise cannot account for, and the answer is
+then "unexplained" rather than the stand-in. Held-out runs with no gap of their own
+(:math:`E_\text{before}` within ``NO_GAP_Z`` = 3 standard deviations of zero) cannot show a
+shrink; there a candidate is significant on its evidence if it leaves the held-out runs
+within the noise, and explains the gap by the calibration runs' leftover.
+
+The verdict is the best candidate that explains the gap, ``"unexplained"`` when there is
+none, and ``"ambiguous"`` when another one is not told from the best (listed in
+``tied``): its evidence within ``tie``, or Vuong's (1989) test of non-nested fits
+(:func:`vuong_z`, Newey-West variance: the residuals of a wrong fit are autocorrelated)
+not rejecting equal fit at 5 %. The ranking lists the candidates that explain the gap
+first, then the other significant ones, each group by decreasing evidence. Effects on
+inputs need a simulator that can be re-run; with paired files only they are reported as
+untested.
+
+A greedy search then covers pairs: with the best significant candidate at its fitted
+parameter, every other candidate is fitted on top of it; the best pair is reported
+(``pair``) when its evidence beats the single effect's by ``threshold`` more (the second
+parameter must earn its :math:`\ln n`) and it shrinks the held-out gap by ``min_shrink``
+more. When no single candidate explains the gap but the pair does (its own leftover
+small, as above), the verdict is the pair's first effect and ``pair`` names both.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -49,7 +69,19 @@ from .effects import EFFECTS, Effect
 from .intake import hold_gaps
 from .where import channel_nrmse
 
-__all__ = ["Attribution", "Candidate", "Fit", "attribute", "candidates"]
+#: A held-out gap within this many noise standard deviations of zero is no gap.
+NO_GAP_Z = 3.0
+
+__all__ = [
+    "Attribution",
+    "Candidate",
+    "Fit",
+    "attribute",
+    "candidates",
+    "decide",
+    "ljung_box_p",
+    "vuong_z",
+]
 
 #: A re-runnable simulator: inputs ``(R, N, m)`` -> outputs ``(R, N, p)``.
 Simulator = Callable[[np.ndarray], np.ndarray]
@@ -62,6 +94,7 @@ class Candidate:
     effect: Effect
     channel: str
     index: int
+    ref: float = 0.0  # the calibration runs' statistic the effect is defined against
 
 
 @dataclass(frozen=True)
@@ -76,6 +109,10 @@ class Fit:
     heldout_nrmse_after: float
     shrink_ratio: float
     significant: bool
+    leftover: float = float("nan")
+    leftover_z: float = float("nan")
+    leftover_cal: float = float("nan")
+    adequate: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form (the ``ranking`` entries of ``ssme-detect gap``)."""
@@ -92,6 +129,27 @@ class Attribution:
     tied: list[dict[str, str]]
     untested: list[dict[str, str]] = field(default_factory=list)
     pair: dict[str, Any] | None = None
+    correction: tuple[tuple[Candidate, float], ...] = field(default=(), repr=False)
+    scores: dict[tuple[str, str], np.ndarray] = field(default_factory=dict, repr=False)
+
+    def without(
+        self, effect: str, *, tie: float = 2.0
+    ) -> tuple[str, str | None, list[dict[str, str]]]:
+        """The decision had ``effect`` not been in the library (leave-one-effect-out:
+        the other candidates' fits do not depend on the library)."""
+        rest = [f for f in self.ranking if f.effect != effect]
+        return decide(rest, tie=tie, scores=self.scores)
+
+    def corrected(
+        self, u: np.ndarray, y_sim: np.ndarray, dt: float, simulate: Simulator | None = None
+    ) -> np.ndarray:
+        """The simulator's outputs with the answer's effects added (the verdict's and its
+        pair's, or the best tied candidate's; unchanged when the answer is
+        "unexplained")."""
+        if not self.correction:
+            return np.asarray(y_sim, dtype=np.float64).copy()
+        *fixed, (c, theta) = self.correction
+        return _predict(c, theta, u, y_sim, dt, simulate, fixed)
 
 
 def candidates(
@@ -129,17 +187,17 @@ def candidates(
     return todo, untested
 
 
-def _apply(e: Effect, x: np.ndarray, theta: float, dt: float) -> np.ndarray:
+def _apply(e: Effect, x: np.ndarray, theta: float, dt: float, ref: float = 0.0) -> np.ndarray:
     """The effect on a channel with gaps: the recursion runs through them on held values,
     and the gaps stay gaps (a dropout must not spread through a filter)."""
     if e.apply is None:
         raise ConfigError(f"effect {e.name!r} does not act on a signal (it needs the engine)")
     gap = ~np.isfinite(x)
     if not gap.any():
-        return e.apply(x, theta, dt)
+        return e.apply(x, theta, dt, ref)
     if gap.all():
         return x.copy()
-    out = e.apply(hold_gaps(x), theta, dt)
+    out = e.apply(hold_gaps(x), theta, dt, ref)
     out[gap] = np.nan
     return out
 
@@ -172,18 +230,39 @@ def _predict(
         uu = u.copy()
         for k, t in inputs:
             for i in range(uu.shape[0]):
-                uu[i, :, k.index] = _apply(k.effect, uu[i, :, k.index], t, dt)
+                uu[i, :, k.index] = _apply(k.effect, uu[i, :, k.index], t, dt, k.ref)
         out = run(uu)
     else:
         out = y_sim.copy()
     for k, t in steps:
         if k.effect.acts_on == "output" and k.effect.apply is not None:
             for i in range(out.shape[0]):
-                out[i, :, k.index] = _apply(k.effect, out[i, :, k.index], t, dt)
+                out[i, :, k.index] = _apply(k.effect, out[i, :, k.index], t, dt, k.ref)
     return out
 
 
-def _ljung_box_p(e: np.ndarray, lags: int = 25) -> float:
+def _ratio(a: float, b: float) -> float:
+    return float(a / b) if b > 0 else float("nan")
+
+
+def _with_reference(
+    c: Candidate, u: np.ndarray, y_sim: np.ndarray, design: Mapping[str, float]
+) -> Candidate:
+    """``c`` with its reference: the simulator's design value of an input where it has
+    one (``"mean"`` effects), else the calibration runs' statistic (see the effects)."""
+    kind = c.effect.reference
+    if kind is None:
+        return c
+    if kind == "mean" and c.channel in design:
+        return replace(c, ref=float(design[c.channel]))
+    x = y_sim[..., c.index] if c.effect.acts_on == "output" else u[..., c.index]
+    ref = float(np.nanmax(x)) if kind == "max" else float(np.nanmean(x))
+    return replace(c, ref=ref)
+
+
+def ljung_box_p(e: np.ndarray, lags: int = 25) -> float:
+    """Ljung-Box p-value at ``lags`` of the residuals ``e`` ``(R, N)``, each run's
+    valid samples about its mean, the runs joined (statsmodels)."""
     from statsmodels.stats.diagnostic import acorr_ljungbox
 
     series = np.concatenate([x[np.isfinite(x)] - np.nanmean(x) for x in e])
@@ -194,6 +273,25 @@ def _rss(real: np.ndarray, pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     e = real - pred
     ok = np.isfinite(e)
     return np.where(ok, e * e, 0.0).sum(axis=(0, 1)), ok.sum(axis=(0, 1))
+
+
+@dataclass(frozen=True)
+class _Excess:
+    """The gap's excess over the sensor noise, summed over the outputs: channel
+    :math:`j`'s mean square residual in units of its noise variance, less 1 (channels
+    of unknown noise in units of the unmodified calibration residual's, less 0)."""
+
+    weights: np.ndarray
+    floor: np.ndarray
+
+    def __call__(self, real: np.ndarray, pred: np.ndarray) -> tuple[float, float]:
+        """The excess, and its standard deviation were the residual sensor noise alone."""
+        rss, n = _rss(real, pred)
+        use = n > 0
+        mse = np.where(use, rss / np.maximum(n, 1), 0.0)
+        excess = float(np.sum((self.weights * mse - self.floor)[use]))
+        sd = float(np.sqrt(np.sum((2.0 * self.floor / np.maximum(n, 1))[use])))
+        return excess, sd
 
 
 def _bic(rss: np.ndarray, n: np.ndarray, k: int) -> float:
@@ -224,12 +322,13 @@ def _fit_theta(
     fixed: Sequence[tuple[Candidate, float]] = (),
 ) -> float:
     lo, hi = c.effect.bounds(_scale(c, u, y_sim), dt)
+    n_grid = max(n_grid, c.effect.min_grid)
 
     def cost(theta: float) -> float:
         rss, _ = _rss(real, _predict(c, theta, u, y_sim, dt, simulate, fixed))
         return float(np.sum(rss * weights))
 
-    grid = np.linspace(lo, hi, n_grid)
+    grid = np.geomspace(lo, hi, n_grid) if c.effect.log_grid else np.linspace(lo, hi, n_grid)
     costs = [cost(float(t)) for t in grid]
     k = int(np.argmin(costs))
     a, b = grid[max(k - 1, 0)], grid[min(k + 1, n_grid - 1)]
@@ -252,13 +351,17 @@ def _pair(
     threshold: float,
     min_shrink: float,
     n_grid: int,
-) -> dict[str, Any] | None:
-    """The greedy second effect on top of the best one, if it earns its parameter."""
+    excess: _Excess,
+    ex0: float,
+) -> tuple[dict[str, Any], tuple[Candidate, float]] | None:
+    """The greedy second effect on top of the best one, if it earns its parameter; with
+    the held-out leftover of the pair (as for single candidates)."""
     c1, t1, f1 = best
     real, u, y_sim = cal
     h_real, h_u, h_sim = held
     single = float(np.nanmean(channel_nrmse(h_real, _predict(c1, t1, h_u, h_sim, dt, simulate))))
     out: dict[str, Any] | None = None
+    second: tuple[Candidate, float] | None = None
     for c2 in cands:
         if c2.effect.name == "noise" or (c2.effect.name, c2.channel) == (
             c1.effect.name,
@@ -270,11 +373,8 @@ def _pair(
         ev = bic0 - _bic(rss, n, 2)
         if ev - f1.evidence < threshold:
             continue
-        after = float(
-            np.nanmean(
-                channel_nrmse(h_real, _predict(c2, t2, h_u, h_sim, dt, simulate, [(c1, t1)]))
-            )
-        )
+        h_pred = _predict(c2, t2, h_u, h_sim, dt, simulate, [(c1, t1)])
+        after = float(np.nanmean(channel_nrmse(h_real, h_pred)))
         if not (np.isfinite(after) and after > 0) or single / after < min_shrink:
             continue
         if out is not None and ev <= out["evidence"]:
@@ -297,7 +397,73 @@ def _pair(
             "heldout_nrmse_single": single,
             "heldout_nrmse_pair": after,
         }
-    return out
+        ex, ex_sd = excess(h_real, h_pred)
+        out["leftover"] = _ratio(ex, ex0)
+        out["leftover_z"] = ex / ex_sd if ex_sd > 0 else float("nan")
+        second = (c2, t2)
+    return None if out is None or second is None else (out, second)
+
+
+def _sample_scores(real: np.ndarray, pred: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Each calibration sample's weighted squared residual summed over the outputs, the
+    runs joined (NaN where a channel is missing)."""
+    e2 = (real - pred) ** 2 * weights
+    return np.asarray(e2.sum(axis=2).reshape(-1))
+
+
+def vuong_z(a: np.ndarray, b: np.ndarray, lags: int = 25) -> float:
+    r"""Vuong's (1989) statistic for two non-nested fits with one parameter each:
+    :math:`z = \sqrt n\,\bar d / \hat\omega` with :math:`d_k` the difference of the
+    samples' weighted squared residuals and :math:`\hat\omega^2` its Newey-West
+    long-run variance (Bartlett weights, ``lags`` lags: the residuals are
+    autocorrelated where a fit is wrong); positive when ``a`` fits worse."""
+    d = a - b
+    d = d[np.isfinite(d)]
+    n = d.size
+    if n < 2:
+        return float("nan")
+    dc = d - d.mean()
+    lrv = float(dc @ dc) / n
+    for k in range(1, min(lags, n - 1) + 1):
+        lrv += 2.0 * (1.0 - k / (lags + 1.0)) * float(dc[k:] @ dc[:-k]) / n
+    if lrv <= 0:
+        return float("inf") if d.mean() != 0 else 0.0
+    return float(np.sqrt(n) * d.mean() / np.sqrt(lrv))
+
+
+def decide(
+    fits: Sequence[Fit],
+    *,
+    tie: float = 2.0,
+    scores: Mapping[tuple[str, str], np.ndarray] | None = None,
+    z_tie: float = 1.96,
+) -> tuple[str, str | None, list[dict[str, str]]]:
+    """Verdict, its channel, and the tied candidates, from fitted candidates: the best
+    significant one, ``"unexplained"`` when none is, ``"ambiguous"`` when another
+    significant one is not told from the best: its evidence within ``tie``, or (given
+    the samples' ``scores``) Vuong's test not rejecting equal fit at 5 %
+    (:func:`vuong_z` within ``z_tie``). See the module notes."""
+    sig = sorted((f for f in fits if f.significant and f.adequate), key=lambda f: -f.evidence)
+    if not sig:
+        return "unexplained", None, []
+    best = sig[0]
+
+    def same(f: Fit) -> bool:
+        if best.evidence - f.evidence <= tie:
+            return True
+        if scores is None:
+            return False
+        a, b = scores.get((f.effect, f.channel)), scores.get((best.effect, best.channel))
+        return a is not None and b is not None and abs(vuong_z(a, b)) < z_tie
+
+    tied = [f for f in sig[1:] if same(f)]
+    if tied:
+        return (
+            "ambiguous",
+            None,
+            [{"effect": f.effect, "channel": f.channel} for f in [best, *tied]],
+        )
+    return best.effect, best.channel, []
 
 
 def attribute(
@@ -311,6 +477,8 @@ def attribute(
     threshold: float = 10.0,
     min_shrink: float = 1.05,
     tie: float = 2.0,
+    max_leftover: float = 0.2,
+    leftover_z: float = 3.0,
     n_grid: int = 21,
     untested: Sequence[dict[str, str]] = (),
     pairs: bool = True,
@@ -324,12 +492,27 @@ def attribute(
     """
     real, u, y_sim = cal
     h_real, h_u, h_sim = held
+    design = getattr(simulate, "design_inputs", None) or {}
+    cands = [_with_reference(c, u, y_sim, design) for c in cands]
     rss0, n0 = _rss(real, y_sim)
     weights = np.where(n0 > 0, n0 / np.maximum(rss0, 1e-300), 0.0)
     bic0 = _bic(rss0, n0, 0)
     before_all = channel_nrmse(h_real, h_sim)
+    known = np.array([(noise_var or {}).get(j) for j in range(real.shape[2])], dtype=object)
+    has = np.array([v is not None for v in known])
+    excess = _Excess(
+        np.where(has, 1.0 / np.array([v if v is not None else 1.0 for v in known], float),
+                 weights),
+        has.astype(float),
+    )  # fmt: skip
+    ex0, ex0_sd = excess(h_real, h_sim)
+    # held-out runs whose gap is within the noise cannot show a shrink: there a
+    # candidate must only leave them consistent with the noise
+    held_gap = not (ex0_sd > 0 and ex0 <= NO_GAP_Z * ex0_sd)
+    ex0_cal, _ = excess(real, y_sim)
     fits: list[Fit] = []
     thetas: dict[tuple[str, str], tuple[Candidate, float]] = {}
+    scores: dict[tuple[str, str], np.ndarray] = {}
     for c in cands:
         if c.effect.name == "noise":
             var0 = (noise_var or {}).get(c.index)
@@ -344,35 +527,56 @@ def attribute(
             sigma = float(np.sqrt(max(rho - 1.0, 0.0) * var0))
             b = float(before_all[c.index])
             # extra noise explains an excess variance only if the residual is white
-            white = _ljung_box_p(real[..., c.index] - y_sim[..., c.index]) >= 0.01
+            white = ljung_box_p(real[..., c.index] - y_sim[..., c.index]) >= 0.01
             fits.append(Fit(c.effect.name, c.channel, {c.effect.parameter: sigma}, float(ev),
                             b, b, 1.0, bool(ev >= threshold and white)))  # fmt: skip
             continue
         theta = _fit_theta(c, real, u, y_sim, dt, weights, simulate, n_grid)
-        rss1, n1 = _rss(real, _predict(c, theta, u, y_sim, dt, simulate))
+        pred = _predict(c, theta, u, y_sim, dt, simulate)
+        rss1, n1 = _rss(real, pred)
         ev = bic0 - _bic(rss1, n1, 1)
-        after_all = channel_nrmse(h_real, _predict(c, theta, h_u, h_sim, dt, simulate))
+        h_pred = _predict(c, theta, h_u, h_sim, dt, simulate)
+        after_all = channel_nrmse(h_real, h_pred)
+        ex1, ex1_sd = excess(h_real, h_pred)
+        ex1_cal, _ = excess(real, pred)
         if c.effect.acts_on == "output":
             before, after = float(before_all[c.index]), float(after_all[c.index])
         else:
             before, after = float(np.nanmean(before_all)), float(np.nanmean(after_all))
         shrink = before / after if after > 0 else np.inf
-        passes = ev >= threshold and shrink >= min_shrink
+        left, left_z = _ratio(ex1, ex0), ex1 / ex1_sd if ex1_sd > 0 else float("nan")
+        left_cal = _ratio(ex1_cal, ex0_cal)
+        quiet = bool(np.isfinite(left_z) and left_z <= leftover_z)
+        if held_gap:
+            passes = ev >= threshold and shrink >= min_shrink
+            adequate = left <= max_leftover or quiet
+        else:
+            passes = ev >= threshold and quiet
+            adequate = left_cal <= max_leftover
+        scores[(c.effect.name, c.channel)] = _sample_scores(real, pred, excess.weights)
         thetas[(c.effect.name, c.channel)] = (c, theta)
         fits.append(Fit(c.effect.name, c.channel, {c.effect.parameter: theta}, float(ev),
-                        before, after, float(shrink), bool(passes)))  # fmt: skip
-    fits.sort(key=lambda f: (not f.significant, -f.evidence))
-    sig = [f for f in fits if f.significant]
-    if not sig:
-        return Attribution(fits, "unexplained", None, [], list(untested))
-    best = sig[0]
-    tied = [f for f in sig[1:] if best.evidence - f.evidence <= tie]
-    if tied:
-        names = [{"effect": f.effect, "channel": f.channel} for f in [best, *tied]]
-        return Attribution(fits, "ambiguous", None, names, list(untested))
-    c1, t1 = thetas.get((best.effect, best.channel), (None, 0.0))
-    pair = None
-    if pairs and c1 is not None:
-        pair = _pair((c1, t1, best), cands, cal, held, dt, weights, bic0, simulate,
-                     threshold, min_shrink, n_grid)  # fmt: skip
-    return Attribution(fits, best.effect, best.channel, [], list(untested), pair)
+                        before, after, float(shrink), bool(passes), left, left_z,
+                        left_cal, bool(adequate)))  # fmt: skip
+    fits.sort(key=lambda f: (not (f.significant and f.adequate), not f.significant, -f.evidence))
+    verdict, channel, tied = decide(fits, tie=tie, scores=scores)
+    best = fits[0] if fits else None
+    c1, t1 = (None, 0.0) if best is None else thetas.get((best.effect, best.channel), (None, 0.0))
+    fix: tuple[tuple[Candidate, float], ...] = () if c1 is None else ((c1, t1),)
+    if verdict == "ambiguous":
+        return Attribution(fits, verdict, None, tied, list(untested), None, fix, scores)
+    found = None
+    if pairs and c1 is not None and best is not None and best.significant:
+        found = _pair((c1, t1, best), cands, cal, held, dt, weights, bic0, simulate,
+                      threshold, min_shrink, n_grid, excess, ex0)  # fmt: skip
+    pair = None if found is None else found[0]
+    if verdict == "unexplained":
+        # no single effect explains the gap: a pair may, if its leftover is adequate
+        ok = found is not None and (
+            found[0]["leftover"] <= max_leftover or found[0]["leftover_z"] <= leftover_z
+        )
+        if not ok or best is None or found is None:
+            return Attribution(fits, verdict, None, tied, list(untested), pair, (), scores)
+        return Attribution(fits, best.effect, best.channel, [], list(untested), pair,
+                           (*fix, found[1]), scores)  # fmt: skip
+    return Attribution(fits, verdict, channel, [], list(untested), pair, fix, scores)

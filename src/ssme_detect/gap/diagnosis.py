@@ -12,8 +12,9 @@ inputs, :mod:`~ssme_detect.gap.align`) or a simulator it can re-run
 2. *which*: the ranked candidates and the verdict (:mod:`~ssme_detect.gap.attribution`),
    fitted on calibration runs;
 3. *how much*: NRMSE before and after on held-out runs (split by run: every
-   ``heldout_every``-th run, at least one), the shrink ratio, and the held-out residual's
-   whiteness after the correction.
+   ``heldout_every``-th run, at least one), the shrink ratio, the held-out residual's
+   whiteness before and after the correction, and the false-alarm rate of a detector
+   designed on the simulator (:mod:`~ssme_detect.gap.how_much`).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import numpy as np
 from ..errors import ConfigError, DataError
 from .align import align_runs
 from .attribution import Attribution, attribute, candidates
+from .how_much import how_much
 from .intake import RealRuns
 from .model_error import ModelErrorModel, fit_model_error
 from .simulators import Simulator
@@ -52,6 +54,7 @@ class GapResult:
     outputs: tuple[str, ...] = ()
     inputs: tuple[str, ...] = ()
     heldout: list[str] = field(default_factory=list)
+    how_much: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """The contract: where, ranking, verdict, verdict_channel, tied (and more)."""
@@ -65,6 +68,7 @@ class GapResult:
             "pair": a.pair,
             "untested": a.untested,
             "heldout_runs": self.heldout,
+            "how_much": self.how_much,
         }
 
 
@@ -90,6 +94,7 @@ def diagnose_gap(
     exclude: Sequence[str] = (),
     max_lag_s: float = 1.0,
     pairs: bool = True,
+    n_grid: int = 21,
 ) -> GapResult:
     """Diagnose the gap between ``real`` and the simulator (see the module notes).
 
@@ -114,9 +119,13 @@ def diagnose_gap(
         Largest time offset the alignment of paired runs searches.
     pairs
         Run the greedy search for a second effect.
+    n_grid
+        Grid points of each candidate's parameter search before the Brent refinement.
     """
     if (sim is None) == (simulator is None):
         raise ConfigError("give exactly one of sim (paired runs) or simulator (a model to re-run)")
+    if not isinstance(n_grid, int) or n_grid < 3:
+        raise ConfigError(f"n_grid must be an integer >= 3; got {n_grid!r}")
     if not isinstance(heldout_every, int) or heldout_every < 2:
         raise ConfigError(f"heldout_every must be an integer >= 2; got {heldout_every!r}")
     if region is not None and region not in real.outputs:
@@ -200,7 +209,15 @@ def diagnose_gap(
         simulate=simulator,
         untested=untested,
         pairs=pairs,
+        n_grid=n_grid,
     )
-    return GapResult(
-        where, att, mem, e, real.t_s, real.outputs, real.inputs, [real.names[i] for i in held]
+    much = how_much(
+        att,
+        (real.y[held], real.u[held], y_sim[held]),
+        real.outputs,
+        real.dt,
+        noise_var=noise_var,
+        simulate=simulator,
     )
+    return GapResult(where, att, mem, e, real.t_s, real.outputs, real.inputs,
+                     [real.names[i] for i in held], much)  # fmt: skip

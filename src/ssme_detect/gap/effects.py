@@ -29,14 +29,22 @@ Actuator (input :math:`u`):
 
 Process:
 
-- ``valve-characteristic`` :math:`k` [-]: the input's effect scaled about its run mean,
-  :math:`u' = \bar u + (1 + k)(u - \bar u)` (a steeper or flatter flow characteristic);
+- ``valve-characteristic`` :math:`k` [-]: the input's effect scaled about the valve's
+  design position :math:`u_d`, :math:`u' = u_d + (1 + k)(u - u_d)` (a steeper or
+  flatter flow characteristic, to first order about the point the model was calibrated
+  at: the simulator's ``design_inputs`` where it has them, as the engine does, else the
+  calibration runs' mean);
 - ``turbine-efficiency`` :math:`\eta` [fraction]: an HPFTP turbine efficiency loss
   (engine model only);
 - ``inlet-pressure`` :math:`\Delta p` [psia]: the pump inlet pressures offset (engine
   model only);
-- ``saturation`` :math:`s` [channel units]: the channel clipped at :math:`s` below its
-  simulated maximum, :math:`y' = \min(y, \max y - s)`.
+- ``saturation`` :math:`s` [channel units]: the channel clipped at a fixed level
+  :math:`s` below the calibration runs' simulated maximum :math:`y_{\max}`,
+  :math:`y' = \min(y, y_{\max} - s)` (a transducer's full scale).
+
+``reference`` names the statistic of the calibration runs an effect is defined against
+(``"mean"`` or ``"max"`` of the channel), computed once and passed as ``ref`` so that
+held-out runs see the same characteristic.
 """
 
 from __future__ import annotations
@@ -52,10 +60,10 @@ from .align import shift
 
 __all__ = ["EFFECTS", "Effect", "effect"]
 
-Apply = Callable[[np.ndarray, float, float], np.ndarray]
+Apply = Callable[[np.ndarray, float, float, float], np.ndarray]
 
 
-def _lag(x: np.ndarray, tau: float, dt: float) -> np.ndarray:
+def _lag(x: np.ndarray, tau: float, dt: float, ref: float = 0.0) -> np.ndarray:
     if tau <= 0:
         return x.copy()
     a = 1.0 - math.exp(-dt / tau)
@@ -66,12 +74,12 @@ def _lag(x: np.ndarray, tau: float, dt: float) -> np.ndarray:
     return out
 
 
-def _delay(x: np.ndarray, d: float, dt: float) -> np.ndarray:
+def _delay(x: np.ndarray, d: float, dt: float, ref: float = 0.0) -> np.ndarray:
     y = shift(x[:, None], d / dt)[:, 0]
     return np.where(np.isfinite(y), y, x[0])
 
 
-def _play(x: np.ndarray, w: float, dt: float) -> np.ndarray:
+def _play(x: np.ndarray, w: float, dt: float, ref: float = 0.0) -> np.ndarray:
     if w <= 0:
         return x.copy()
     out = np.empty_like(x)
@@ -82,7 +90,7 @@ def _play(x: np.ndarray, w: float, dt: float) -> np.ndarray:
     return out
 
 
-def _deadband(x: np.ndarray, w: float, dt: float) -> np.ndarray:
+def _deadband(x: np.ndarray, w: float, dt: float, ref: float = 0.0) -> np.ndarray:
     if w <= 0:
         return x.copy()
     out = np.empty_like(x)
@@ -93,7 +101,7 @@ def _deadband(x: np.ndarray, w: float, dt: float) -> np.ndarray:
     return out
 
 
-def _rate(x: np.ndarray, r: float, dt: float) -> np.ndarray:
+def _rate(x: np.ndarray, r: float, dt: float, ref: float = 0.0) -> np.ndarray:
     if not math.isfinite(r) or r <= 0:
         return x.copy()
     out = np.empty_like(x)
@@ -104,13 +112,12 @@ def _rate(x: np.ndarray, r: float, dt: float) -> np.ndarray:
     return out
 
 
-def _char(x: np.ndarray, k: float, dt: float) -> np.ndarray:
-    m = float(np.nanmean(x))
-    return m + (1.0 + k) * (x - m)
+def _char(x: np.ndarray, k: float, dt: float, ref: float = 0.0) -> np.ndarray:
+    return ref + (1.0 + k) * (x - ref)
 
 
-def _sat(x: np.ndarray, s: float, dt: float) -> np.ndarray:
-    return np.minimum(x, np.nanmax(x) - max(s, 0.0))
+def _sat(x: np.ndarray, s: float, dt: float, ref: float = 0.0) -> np.ndarray:
+    return np.minimum(x, ref - max(s, 0.0))
 
 
 @dataclass(frozen=True)
@@ -133,7 +140,14 @@ class Effect:
         A function of the channel's scale (its standard deviation, or the input's range)
         and the sample interval giving the search interval ``(lo, hi)``.
     apply
-        ``apply(x, theta, dt)`` on one channel ``(N,)`` (None for engine effects).
+        ``apply(x, theta, dt, ref)`` on one channel ``(N,)`` (None for engine effects).
+    reference
+        ``"mean"`` or ``"max"``: the calibration runs' statistic passed as ``ref``.
+    log_grid
+        Search the parameter on a geometric grid (a rate limit spans decades).
+    min_grid
+        The fewest grid points (a deadband's misfit has narrow minima: its staircase
+        must fall in phase).
     """
 
     name: str
@@ -144,6 +158,9 @@ class Effect:
     null: float
     bounds: Callable[[float, float], tuple[float, float]]
     apply: Apply | None
+    reference: str | None = None
+    log_grid: bool = False
+    min_grid: int = 0
 
 
 EFFECTS: dict[str, Effect] = {
@@ -154,30 +171,30 @@ EFFECTS: dict[str, Effect] = {
         Effect("delay", "sensor", "output", "delay", "s", 0.0,
                lambda s, dt: (0.0, 25 * dt), _delay),
         Effect("sensor-bias", "sensor", "output", "bias", "channel units", 0.0,
-               lambda s, dt: (-5 * s, 5 * s), lambda x, b, dt: x + b),
+               lambda s, dt: (-5 * s, 5 * s), lambda x, b, dt, ref: x + b),
         Effect("sensor-drift", "sensor", "output", "rate", "channel units/s", 0.0,
                lambda s, dt: (-s, s),
-               lambda x, r, dt: x + r * dt * np.arange(x.shape[0])),
+               lambda x, r, dt, ref: x + r * dt * np.arange(x.shape[0])),
         Effect("sensor-gain", "sensor", "output", "gain", "-", 0.0,
-               lambda s, dt: (-0.1, 0.1), lambda x, g, dt: (1.0 + g) * x),
+               lambda s, dt: (-0.1, 0.1), lambda x, g, dt, ref: (1.0 + g) * x),
         Effect("noise", "sensor", "output", "sigma", "channel units", 0.0,
                lambda s, dt: (0.0, 5 * s), None),
         Effect("actuator-lag", "actuator", "input", "tau", "s", 0.0,
                lambda s, dt: (0.0, 50 * dt), _lag),
         Effect("actuator-deadband", "actuator", "input", "width", "input units", 0.0,
-               lambda s, dt: (0.0, 0.2 * s), _deadband),
+               lambda s, dt: (0.003 * s, 0.3 * s), _deadband, None, True, 25),
         Effect("actuator-backlash", "actuator", "input", "width", "input units", 0.0,
-               lambda s, dt: (0.0, 0.2 * s), _play),
+               lambda s, dt: (0.003 * s, 0.3 * s), _play, None, True, 25),
         Effect("actuator-rate-limit", "actuator", "input", "rate", "input units/s", math.inf,
-               lambda s, dt: (0.2 * s, 20 * s), _rate),
+               lambda s, dt: (0.05 * s, 20 * s), _rate, None, True),
         Effect("valve-characteristic", "process", "input", "slope change", "-", 0.0,
-               lambda s, dt: (-0.3, 0.3), _char),
+               lambda s, dt: (-0.3, 0.3), _char, "mean"),
         Effect("turbine-efficiency", "process", "engine", "loss", "fraction", 0.0,
                lambda s, dt: (0.0, 0.1), None),
         Effect("inlet-pressure", "process", "engine", "offset", "psia", 0.0,
                lambda s, dt: (-20.0, 20.0), None),
         Effect("saturation", "process", "output", "margin", "channel units", 0.0,
-               lambda s, dt: (0.0, 3 * s), _sat),
+               lambda s, dt: (0.0, 3 * s), _sat, "max"),
     )
 }  # fmt: skip
 

@@ -48,10 +48,10 @@ def off_design_engine(
     efficiency lowered by ``hpft_efficiency_loss`` (a fraction) and both pump inlet
     pressures offset by ``inlet_offset_psia``, without recalibrating (so the change shows,
     as it would on a real engine whose model assumed the design values)."""
-    from ..engine import EngineModel
     from ..engine import layout as L
+    from ..engine.model import default_engine
 
-    model = EngineModel()
+    model = default_engine()  # calibrated once
     c = model.coef
     return model.off_design(
         {
@@ -63,8 +63,9 @@ def off_design_engine(
 
 
 class EngineSimulator:
-    """The engine model, open loop on the commands (see the module notes); process
-    effects give a modified copy (:meth:`with_effect`)."""
+    """The engine model, open loop on the commands (see the module notes), with engine
+    ``faults`` if given (e.g. a stuck valve, to simulate training data); process effects
+    give a modified copy (:meth:`with_effect`)."""
 
     def __init__(
         self,
@@ -74,7 +75,9 @@ class EngineSimulator:
         *,
         hpft_efficiency_loss: float = 0.0,
         inlet_offset_psia: float = 0.0,
+        faults: Sequence[str] = (),
     ) -> None:
+        from ..engine.faults import parse_faults
         from ..engine.simulate import COLUMNS
 
         if tuple(inputs) != ("opov_cmd_deg", "fpov_cmd_deg"):
@@ -87,11 +90,22 @@ class EngineSimulator:
         self.dt, self.outputs, self.inputs = dt, tuple(outputs), tuple(inputs)
         self._idx = [COLUMNS.index(c) for c in outputs]
         self.loss, self.offset = float(hpft_efficiency_loss), float(inlet_offset_psia)
+        self.faults = tuple(f.spec for f in parse_faults(list(faults)))
         self._model = (
             off_design_engine(hpft_efficiency_loss=self.loss, inlet_offset_psia=self.offset)
             if self.loss or self.offset
             else None
         )
+
+    @property
+    def design_inputs(self) -> dict[str, float]:
+        """The valves' design positions [deg] (where the model's flow characteristics
+        were calibrated)."""
+        from ..engine import layout as L
+        from ..engine.model import default_engine
+
+        c = (self._model or default_engine()).coef
+        return {"opov_cmd_deg": float(c[L.C_TH_OPOV_D]), "fpov_cmd_deg": float(c[L.C_TH_FPOV_D])}
 
     def with_effect(self, name: str, theta: float) -> EngineSimulator:
         """This engine with the process effect ``name`` at ``theta`` added."""
@@ -102,17 +116,22 @@ class EngineSimulator:
             offset = theta
         else:
             raise ConfigError(f"the engine has no process effect {name!r}")
-        return EngineSimulator(self.dt, self.outputs, self.inputs,
-                               hpft_efficiency_loss=loss, inlet_offset_psia=offset)  # fmt: skip
+        return EngineSimulator(self.dt, self.outputs, self.inputs, hpft_efficiency_loss=loss,
+                               inlet_offset_psia=offset, faults=self.faults)  # fmt: skip
 
     def __call__(self, u: np.ndarray) -> np.ndarray:
+        from ..engine.faults import parse_faults
         from ..engine.profiles import CommandHistory
         from ..engine.simulate import Scenario, simulate_batch
 
         n = u.shape[1]
         t = np.arange(n) * self.dt
         scen = [
-            Scenario(CommandHistory(t, u[i, :, 0], u[i, :, 1]), seed=None)
+            Scenario(
+                CommandHistory(t, u[i, :, 0], u[i, :, 1]),
+                faults=parse_faults(list(self.faults)),
+                seed=None,
+            )
             for i in range(u.shape[0])
         ]
         batch = simulate_batch(scen, duration=n * self.dt, dt=self.dt, noise="none",
