@@ -735,6 +735,50 @@ def gap(
     typer.echo(gap_markdown(doc))
 
 
+@app.command("gap-trials")
+def gap_trials_cmd(
+    n: Annotated[int, typer.Option(help="Number of trials (hidden effects).")] = 50,
+    seed: Annotated[int, typer.Option(help="Campaign seed (effects, magnitudes, profiles).")] = 0,
+    jobs: Annotated[int, typer.Option(help="joblib workers (-1: every core).")] = -1,
+    report: Annotated[Path | None, typer.Option(help="Folder for trials.md.")] = None,
+    downstream: Annotated[
+        bool,
+        typer.Option(help="Also measure the detector and classifier before and after."),
+    ] = False,
+    json_path: JsonOpt = None,
+) -> None:
+    """The blind check of `gap`: hidden effects made inside the engine, diagnosed, scored."""
+    from .errors import ConfigError
+    from .gap.report import trials_markdown
+    from .gap.trials import gap_trials
+
+    if report is not None and report.exists() and not report.is_dir():
+        raise ConfigError(f"--report must be a folder; got the file {str(report)!r}")
+    if not (jobs == -1 or jobs >= 1):
+        raise ConfigError(f"--jobs must be -1 or an integer >= 1; got {jobs}")
+    import os
+
+    workers = (os.cpu_count() or 1) if jobs == -1 else jobs
+    doc = gap_trials(n, seed, n_jobs=workers)
+    if downstream:
+        from joblib import Parallel, delayed
+
+        from .gap.downstream import DEFAULT_STUDY, downstream_study
+
+        doc["downstream"] = Parallel(n_jobs=workers)(
+            delayed(downstream_study)(h, seed=seed) for h in DEFAULT_STUDY
+        )
+    config = {"command": "gap-trials", "n": n, "seed": seed, "downstream": downstream}
+    _emit(json_path, doc, config, seed)
+    text = trials_markdown(doc)
+    if report is not None:
+        from .fileio import atomic_write
+
+        report.mkdir(parents=True, exist_ok=True)
+        atomic_write(report / "trials.md", lambda fh: fh.write(text))
+    typer.echo(text)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning package errors into one-line messages."""
     try:

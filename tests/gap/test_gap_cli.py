@@ -134,3 +134,36 @@ def test_a_hidden_turbine_efficiency_loss_is_found_with_the_engine() -> None:
     fit = res.attribution.ranking[0]
     assert fit.params["loss"] == pytest.approx(0.03, rel=0.15)
     assert fit.shrink_ratio > 1.5
+
+
+def test_gap_trials_cli_contract(tmp_path: Path) -> None:
+    out = tmp_path / "trials.json"
+    rep = tmp_path / "rep"
+    rc = main(["gap-trials", "--n", "2", "--seed", "4", "--jobs", "2", "--json", str(out),
+               "--report", str(rep)])  # fmt: skip
+    assert rc == 0
+    doc = json.loads(out.read_text())
+    for key in ("top1_accuracy", "withheld_unexplained_rate", "confusion",
+                "median_shrink_ratio", "n_trials"):  # fmt: skip
+        assert key in doc
+    assert doc["n_trials"] == 2
+    assert len(doc["trials"]) == 2
+    for t in doc["trials"]:
+        assert t["shrink_ratio"] >= 1.0 or t["verdict"] != "unexplained"
+        assert t["truth"]["effect"] in doc["confusion"]
+        assert t["ranking"]  # the diagnosis' fits are kept
+    assert sum(sum(r.values()) for r in doc["confusion"].values()) == 2
+    assert (rep / "trials.md").read_text().startswith("Blind check: 2 trials, seed 4")
+    # the same seed gives the same trials (one worker or two)
+    again = tmp_path / "again.json"
+    assert main(["gap-trials", "--n", "1", "--seed", "4", "--jobs", "1", "--json", str(again)]) == 0
+    assert json.loads(again.read_text())["trials"][0]["ranking"] == doc["trials"][0]["ranking"]
+
+
+def test_gap_trials_cli_refuses_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["gap-trials", "--n", "0"]) == 2
+    assert "n must be an integer >= 1; got 0" in capsys.readouterr().err
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["gap-trials", "--n", "1", "--report", str(f)]) == 2
+    assert "--report must be a folder" in capsys.readouterr().err

@@ -17,7 +17,7 @@ import numpy as np
 from ..fileio import atomic_write
 from .diagnosis import GapResult
 
-__all__ = ["gap_markdown", "write_gap_report"]
+__all__ = ["gap_markdown", "trials_markdown", "write_gap_report"]
 
 
 def _f(v: Any, fmt: str = "{:.3f}") -> str:
@@ -53,15 +53,17 @@ def gap_markdown(doc: dict[str, Any]) -> str:
         "## Which",
         "",
         "| effect | channel | parameter | evidence (BIC) | held-out NRMSE before | after "
-        "| shrink | significant |",
-        "|---|---|---|---|---|---|---|---|",
+        "| shrink | gap left | significant | explains |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for f in doc["ranking"][:12]:
         ((pname, pval),) = f["params"].items()
         lines.append(
             f"| {f['effect']} | `{f['channel']}` | {pname} = {pval:.4g} | {f['evidence']:.1f} "
             f"| {_f(f['heldout_nrmse_before'])} | {_f(f['heldout_nrmse_after'])} "
-            f"| {_f(f['shrink_ratio'], '{:.2f}')} | {'yes' if f['significant'] else 'no'} |"
+            f"| {_f(f['shrink_ratio'], '{:.2f}')} | {_f(f.get('leftover'), '{:.2f}')} "
+            f"| {'yes' if f['significant'] else 'no'} "
+            f"| {'yes' if f['significant'] and f.get('adequate', True) else 'no'} |"
         )
     pair = doc.get("pair")
     if pair:
@@ -75,6 +77,23 @@ def gap_markdown(doc: dict[str, Any]) -> str:
     if doc["untested"]:
         why = "; ".join(f"{u['effect']} ({u['why']})" for u in doc["untested"])
         lines += ["", f"Not tested: {why}."]
+    hm = doc.get("how_much") or {}
+    if hm:
+        ans = ", ".join(f"{a['effect']} on `{a['channel']}`" for a in hm["answer"] or [])
+        lines += ["", "## How much (held-out runs)", "",
+                  f"Correction: {ans or 'none (unexplained)'}.", "",
+                  "| channel | NRMSE before | after | Ljung-Box p before | after |",
+                  "|---|---|---|---|---|"]  # fmt: skip
+        for ch in hm["nrmse_before"]:
+            lines.append(
+                f"| `{ch}` | {_f(hm['nrmse_before'][ch])} | {_f(hm['nrmse_after'][ch])} "
+                f"| {hm['ljung_box_p_before'][ch]:.2g} | {hm['ljung_box_p_after'][ch]:.2g} |"
+            )
+        det = hm.get("detector")
+        if det:
+            lines += ["", f"False alarms of a {det['test']} test designed on the simulator "
+                      f"for {det['design_per_hour']:.0f}/h: {det['before_per_hour']:.0f}/h before, "
+                      f"{det['after_per_hour']:.0f}/h after."]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
@@ -137,3 +156,59 @@ def write_gap_report(result: GapResult, folder: str | Path) -> list[Path]:
     text = gap_markdown(result.to_dict())
     md = atomic_write(out / "gap.md", lambda fh: fh.write(text))
     return [md, _gap_map(result, out / "gap_map.png"), _bode(result, out / "model_error_bode.png")]
+
+
+def trials_markdown(doc: dict[str, Any]) -> str:
+    """The summary of ``ssme-detect gap-trials``: scores, by SNR band, confusion."""
+
+    def pct(v: Any) -> str:
+        return "-" if v is None else f"{100 * v:.0f} %"
+
+    amb = doc["ambiguous"]
+    lines = [
+        f"Blind check: {doc['n_trials']} trials, seed {doc['seed']}; "
+        f"{doc['n_detectable']} at SNR >= {doc['detectable_snr']:g}.",
+        "",
+        f"- top-1 accuracy (SNR >= {doc['detectable_snr']:g}): {pct(doc['top1_accuracy'])} "
+        f"(all trials: {pct(doc['top1_accuracy_all'])})",
+        f"- leave-one-effect-out answered 'unexplained': {pct(doc['withheld_unexplained_rate'])}"
+        f" (all trials: {pct(doc['withheld_unexplained_rate_all'])})",
+        f"- 'ambiguous' answers: {amb['n']}, the truth among the tied in {amb['truth_tied']}",
+        f"- median held-out shrink ratio: {_f(doc['median_shrink_ratio'], '{:.2f}')}",
+        f"- median magnitude error of correct answers: {pct(doc['magnitude_rel_error_median'])}",
+        "",
+        "| SNR band | trials | top-1 | withheld: unexplained |",
+        "|---|---|---|---|",
+    ]
+    for band, v in doc["by_snr"].items():
+        lines.append(f"| {band} | {v['n']} | {pct(v['top1'])} | {pct(v['withheld_unexplained'])} |")
+    answers = sorted({a for row in doc["confusion"].values() for a in row})
+    lines += ["", "Confusion (rows: hidden effect; columns: answer):", ""]
+    lines.append("| hidden | " + " | ".join(answers) + " |")
+    lines.append("|---" * (len(answers) + 1) + "|")
+    for truth, row in doc["confusion"].items():
+        cells = [str(row.get(a, "")) for a in answers]
+        lines.append(f"| {truth} | " + " | ".join(cells) + " |")
+    if doc.get("downstream"):
+        lines += ["", "Downstream (paper setting; before -> after the correction):", "",
+                  "| hidden effect | answer | false alarms / sample | classifier accuracy "
+                  "| severity MAE [deg] |", "|---|---|---|---|---|"]  # fmt: skip
+        fmt2 = "{:.2f}"
+        for d in doc["downstream"]:
+            h = d["hidden"]
+            ans = (
+                ", ".join(
+                    f"{a['effect']}/{a['channel']} "
+                    + " ".join(f"{k} = {v:.4g}" for k, v in a["params"].items())
+                    for a in d["answer"] or []
+                )
+                or d["verdict"]
+            )
+            b, a = d["before"], d["after"]
+            lines.append(
+                f"| {h['effect']}/{h['channel']} {h['theta']:g} | {ans} "
+                f"| {b['false_alarm_per_sample']:.4f} -> {a['false_alarm_per_sample']:.4f} "
+                f"| {pct(b['classifier_accuracy'])} -> {pct(a['classifier_accuracy'])} "
+                f"| {_f(b['severity_mae_deg'], fmt2)} -> {_f(a['severity_mae_deg'], fmt2)} |"
+            )
+    return "\n".join(lines) + "\n"
