@@ -741,10 +741,6 @@ def gap_trials_cmd(
     seed: Annotated[int, typer.Option(help="Campaign seed (effects, magnitudes, profiles).")] = 0,
     jobs: Annotated[int, typer.Option(help="joblib workers (-1: every core).")] = -1,
     report: Annotated[Path | None, typer.Option(help="Folder for trials.md.")] = None,
-    downstream: Annotated[
-        bool,
-        typer.Option(help="Also measure the detector and classifier before and after."),
-    ] = False,
     json_path: JsonOpt = None,
 ) -> None:
     """The blind check of `gap`: hidden effects made inside the engine, diagnosed, scored."""
@@ -760,16 +756,7 @@ def gap_trials_cmd(
 
     workers = (os.cpu_count() or 1) if jobs == -1 else jobs
     doc = gap_trials(n, seed, n_jobs=workers)
-    if downstream:
-        from joblib import Parallel, delayed
-
-        from .gap.downstream import DEFAULT_STUDY, downstream_study
-
-        doc["downstream"] = Parallel(n_jobs=workers)(
-            delayed(downstream_study)(h, seed=seed) for h in DEFAULT_STUDY
-        )
-    config = {"command": "gap-trials", "n": n, "seed": seed, "downstream": downstream}
-    _emit(json_path, doc, config, seed)
+    _emit(json_path, doc, {"command": "gap-trials", "n": n, "seed": seed}, seed)
     text = trials_markdown(doc)
     if report is not None:
         from .fileio import atomic_write
@@ -777,6 +764,31 @@ def gap_trials_cmd(
         report.mkdir(parents=True, exist_ok=True)
         atomic_write(report / "trials.md", lambda fh: fh.write(text))
     typer.echo(text)
+
+
+@app.command("gap-downstream")
+def gap_downstream_cmd(
+    seed: Annotated[int, typer.Option(help="Seed of the runs, noise and networks.")] = 0,
+    jobs: Annotated[int, typer.Option(help="joblib workers (-1: every core).")] = -1,
+    json_path: JsonOpt = None,
+) -> None:
+    """What the gap's correction does for the detector's false alarms and the classifier."""
+    import os
+
+    from joblib import Parallel, delayed
+
+    from .errors import ConfigError
+    from .gap.downstream import DEFAULT_STUDY, downstream_study
+    from .gap.report import downstream_markdown
+
+    if not (jobs == -1 or jobs >= 1):
+        raise ConfigError(f"--jobs must be -1 or an integer >= 1; got {jobs}")
+    workers = (os.cpu_count() or 1) if jobs == -1 else jobs
+    studies = Parallel(n_jobs=workers)(
+        delayed(downstream_study)(h, seed=seed) for h in DEFAULT_STUDY
+    )
+    _emit(json_path, {"studies": studies}, {"command": "gap-downstream", "seed": seed}, seed)
+    typer.echo(downstream_markdown(studies))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -160,10 +160,17 @@ def test_gap_trials_cli_contract(tmp_path: Path) -> None:
     assert json.loads(again.read_text())["trials"][0]["ranking"] == doc["trials"][0]["ranking"]
 
 
-def test_gap_trials_cli_refuses_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_gap_trials_cli_refuses_bad_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["gap-trials", "--n", "0"]) == 2
     assert "n must be an integer >= 1; got 0" in capsys.readouterr().err
     f = tmp_path / "file"
     f.write_text("x")
     assert main(["gap-trials", "--n", "1", "--report", str(f)]) == 2
     assert "--report must be a folder" in capsys.readouterr().err
+
+
+def test_gap_downstream_cli_refuses_bad_jobs(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["gap-downstream", "--jobs", "0"]) == 2
+    assert "--jobs must be -1 or an integer >= 1; got 0" in capsys.readouterr().err

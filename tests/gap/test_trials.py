@@ -85,8 +85,9 @@ def test_calibration_reaches_the_drawn_snr(data) -> None:  # type: ignore[no-unt
     def make(h: HiddenEffect) -> np.ndarray:
         return hidden_outputs(u, OUTPUTS, DT, h, list(SIGMA))
 
-    for name, ch in [("sensor-lag", "pc_psia"), ("sensor-bias", "mr"),
-                     ("actuator-rate-limit", "opov_cmd_deg"), ("saturation", "pc_psia")]:  # fmt: skip
+    cases = [("sensor-lag", "pc_psia"), ("sensor-bias", "mr"),
+             ("actuator-rate-limit", "opov_cmd_deg"), ("saturation", "pc_psia")]  # fmt: skip
+    for name, ch in cases:
         h, snr = _calibrate(name, ch, 1.0, 2.0, make, y0, SIGMA)
         assert snr == pytest.approx(2.0, rel=1e-3)
         assert _snr(make(h), y0, SIGMA) == pytest.approx(snr, rel=1e-9)
@@ -197,3 +198,23 @@ def test_false_alarm_rate_meets_its_design_on_noise() -> None:
     p1 = float(ncx2.sf(chi2.ppf(0.99, 2), 2, 1.0))
     assert abs(biased - p1) < 4 * np.sqrt(p1 * (1 - p1) / n)
     assert p1 > 3 * 0.01
+
+
+def test_downstream_correction_restores_the_detectors_false_alarm_rate() -> None:
+    from ssme_detect.gap.downstream import downstream_study
+
+    out = downstream_study(HiddenEffect("turbine-efficiency", "engine", 0.01), seed=1,
+                           n_diagnose=3, n_false_alarm=3, n_test=4, n_design=6,
+                           n_interpolated=1, alpha=0.02)  # fmt: skip
+    assert out["verdict"] == "turbine-efficiency"
+    ((name, loss),) = out["answer"][0]["params"].items()
+    assert name == "loss"
+    assert loss == pytest.approx(0.01, rel=0.1)
+    before, after = out["before"], out["after"]
+    # designed on the nominal simulator the chi-square test alarms on most real samples;
+    # designed on the corrected one it is back near its design rate (600 real samples:
+    # binomial se of 0.02 is 0.006; allow the design threshold's own sampling error too)
+    assert before["false_alarm_per_sample"] > 0.2
+    assert after["false_alarm_per_sample"] < 0.02 + 4 * np.sqrt(0.02 * 0.98 / 600) + 0.02
+    for tag in (before, after):
+        assert 0.0 <= tag["classifier_accuracy"] <= 1.0

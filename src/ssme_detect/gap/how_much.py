@@ -92,7 +92,7 @@ def how_much(
         fixed, _ = false_alarm_rate(real - after, var1, alpha)
         per_hour = 3600.0 / dt
         out["detector"] = {
-            "test": "np chi2 (Neyman-Pearson, per sample)",
+            "test": "Neyman-Pearson chi-square, per sample",
             "alpha_per_sample": alpha,
             "design_per_hour": alpha * per_hour,
             "before_per_hour": before * per_hour,

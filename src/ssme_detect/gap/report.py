@@ -17,7 +17,7 @@ import numpy as np
 from ..fileio import atomic_write
 from .diagnosis import GapResult
 
-__all__ = ["gap_markdown", "trials_markdown", "write_gap_report"]
+__all__ = ["downstream_markdown", "gap_markdown", "trials_markdown", "write_gap_report"]
 
 
 def _f(v: Any, fmt: str = "{:.3f}") -> str:
@@ -91,9 +91,10 @@ def gap_markdown(doc: dict[str, Any]) -> str:
             )
         det = hm.get("detector")
         if det:
-            lines += ["", f"False alarms of a {det['test']} test designed on the simulator "
-                      f"for {det['design_per_hour']:.0f}/h: {det['before_per_hour']:.0f}/h before, "
-                      f"{det['after_per_hour']:.0f}/h after."]  # fmt: skip
+            lines += ["", f"False alarms ({det['test']}, designed on the simulator for "
+                      f"{det['design_per_hour']:.0f}/h): {det['before_per_hour']:.0f}/h before, "
+                      f"{det['after_per_hour']:.0f}/h after, over {det['n_samples']} "
+                      "held-out samples."]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
@@ -189,12 +190,29 @@ def trials_markdown(doc: dict[str, Any]) -> str:
     for truth, row in doc["confusion"].items():
         cells = [str(row.get(a, "")) for a in answers]
         lines.append(f"| {truth} | " + " | ".join(cells) + " |")
-    if doc.get("downstream"):
-        lines += ["", "Downstream (paper setting; before -> after the correction):", "",
+    if doc.get("withheld_confusion"):
+        snr = f"{doc['detectable_snr']:g}"
+        lines += ["", f"Leave-one-effect-out answers (SNR >= {snr}; rows: the withheld "
+                  "effect):", "", "| withheld | answers |", "|---|---|"]  # fmt: skip
+        for truth, row in doc["withheld_confusion"].items():
+            said = ", ".join(f"{a} {n}" for a, n in sorted(row.items(), key=lambda kv: -kv[1]))
+            lines.append(f"| {truth} | {said} |")
+    return "\n".join(lines) + "\n"
+
+
+def downstream_markdown(studies: list[dict[str, Any]]) -> str:
+    """The summary of ``ssme-detect gap-downstream``."""
+
+    def pct(v: Any) -> str:
+        return "-" if v is None else f"{100 * v:.0f} %"
+
+    lines: list[str] = []
+    if studies:
+        lines += ["Downstream (paper setting; before -> after the correction):", "",
                   "| hidden effect | answer | false alarms / sample | classifier accuracy "
                   "| severity MAE [deg] |", "|---|---|---|---|---|"]  # fmt: skip
         fmt2 = "{:.2f}"
-        for d in doc["downstream"]:
+        for d in studies:
             h = d["hidden"]
             ans = (
                 ", ".join(
@@ -204,6 +222,8 @@ def trials_markdown(doc: dict[str, Any]) -> str:
                 )
                 or d["verdict"]
             )
+            if d["verdict"] == "ambiguous":
+                ans = f"ambiguous; corrected with the best: {ans}"
             b, a = d["before"], d["after"]
             lines.append(
                 f"| {h['effect']}/{h['channel']} {h['theta']:g} | {ans} "

@@ -284,8 +284,11 @@ def score(
     """The contract's scores (see the module notes) and their breakdowns."""
     above = [t for t in trials if t["snr"] >= detectable_snr]
     conf: dict[str, Counter[str]] = {}
+    held: dict[str, Counter[str]] = {}
     for t in trials:
         conf.setdefault(t["truth"]["effect"], Counter())[t["verdict"]] += 1
+    for t in above:  # what stood in for the withheld effect
+        held.setdefault(t["truth"]["effect"], Counter())[t["withheld_verdict"]] += 1
     mag = [
         abs(t["magnitude"] - t["truth"]["equivalent"]) / abs(t["truth"]["equivalent"])
         for t in above
@@ -317,6 +320,7 @@ def score(
         "top1_accuracy": rate(above, right),
         "withheld_unexplained_rate": rate(above, unexplained),
         "confusion": {k: dict(v) for k, v in sorted(conf.items())},
+        "withheld_confusion": {k: dict(v) for k, v in sorted(held.items())},
         "median_shrink_ratio": float(np.median(shrink)) if shrink else None,
         "n_trials": len(trials),
         "detectable_snr": detectable_snr,
