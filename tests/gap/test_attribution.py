@@ -173,3 +173,16 @@ def test_input_effects_without_a_simulator_are_refused(runs) -> None:  # type: i
         ConfigError, match=r"act on the inputs or the engine: they need a simulator"
     ):
         attribute(cal, held, lag, DT)
+
+
+def test_noise_var_is_checked(runs) -> None:  # type: ignore[no-untyped-def]
+    from ssme_detect.errors import ConfigError
+    from ssme_detect.gap import RealRuns, diagnose_gap
+
+    u, y = runs
+    real = RealRuns(tuple(f"r{i}" for i in range(6)), np.arange(y.shape[1]) * DT, u,
+                    _noisy(y, 2), INPUTS, OUTPUTS)  # fmt: skip
+    for nv, msg in [({"pc": 36.0}, "noise_var keys must be outputs"),
+                    ({"pc_psia": 0.0}, "must be a finite variance > 0")]:  # fmt: skip
+        with pytest.raises(ConfigError, match=msg):
+            diagnose_gap(real, sim=real, noise_var=nv)

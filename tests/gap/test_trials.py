@@ -218,3 +218,33 @@ def test_downstream_correction_restores_the_detectors_false_alarm_rate() -> None
     assert after["false_alarm_per_sample"] < 0.02 + 4 * np.sqrt(0.02 * 0.98 / 600) + 0.02
     for tag in (before, after):
         assert 0.0 <= tag["classifier_accuracy"] <= 1.0
+
+
+def test_bad_input_gets_clear_errors() -> None:
+    from ssme_detect.engine import layout as L
+    from ssme_detect.engine.model import default_engine
+    from ssme_detect.gap.downstream import downstream_study
+    from ssme_detect.gap.trials import gap_trials, run_trial
+
+    eng = default_engine()
+    for changes, msg in [
+        ({L.C_OPOV_SLEW: 0.0}, "slew rate must be > 0"),
+        ({L.C_FPOV_PLAY: -1.0}, "play must be >= 0"),
+        ({L.C_OPOV_TAU_X: -1.0}, "servo time constant must stay > 0"),
+        ({L.C_FPOV_K_X: float("nan")}, "must be a finite number"),
+        ({True: 1.0}, "layout.C_"),
+    ]:
+        with pytest.raises(ConfigError, match=msg):
+            eng.off_design(changes)
+    assert eng.off_design({np.int64(L.C_OPOV_PLAY): 0.5}).coef[L.C_OPOV_PLAY] == 0.5
+    with pytest.raises(ConfigError, match="theta must be a finite number"):
+        HiddenEffect("delay", "mr", float("inf"))
+    assert type(HiddenEffect("turbine-efficiency", "engine", np.float64(0.01)).theta) is float
+    with pytest.raises(ConfigError, match="faults must be engine faults"):
+        EngineSimulator(DT, OUTPUTS, INPUTS, faults=("sensor-bias:mr:0.1",))
+    for call in (lambda: gap_trials(1, -1), lambda: run_trial(0, -2),
+                 lambda: downstream_study(HiddenEffect("delay", "mr", 0.1), seed=-1)):  # fmt: skip
+        with pytest.raises(ConfigError, match="must be an integer >= 0"):
+            call()
+    with pytest.raises(ConfigError, match="heldout_every"):
+        TrialSettings(heldout_every=9)

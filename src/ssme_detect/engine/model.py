@@ -24,6 +24,10 @@ from .thermo import ThermoTable, load_thermo_table
 __all__ = ["EngineModel", "default_engine"]
 
 
+#: Coefficient slots that may be infinite (no slew-rate limit of a valve's own).
+_MAY_BE_INF = frozenset({L.C_OPOV_SLEW, L.C_FPOV_SLEW})
+
+
 @dataclass(frozen=True, eq=False)
 class EngineModel:
     """A calibrated engine: parameters, thermo table, coefficients.
@@ -54,13 +58,39 @@ class EngineModel:
         calibration, without recalibrating: the engine runs off the design its
         calibration assumed, as a real engine does when the model's values are wrong
         (a worn turbine, other inlet pressures, a servo's imperfections)."""
+        import math
+        import operator
         from dataclasses import replace
 
         coef = self.calibration.coef.copy()
-        for slot, value in changes.items():
-            if not (isinstance(slot, int) and 0 <= slot < L.N_COEF):
-                raise ConfigError(f"changes keys must be layout.C_* slots; got {slot!r}")
-            coef[slot] = float(value)
+        for key, value in changes.items():
+            try:
+                slot = -1 if isinstance(key, bool) else operator.index(key)
+            except TypeError:
+                slot = -1
+            if not 0 <= slot < L.N_COEF:
+                raise ConfigError(f"changes keys must be layout.C_* slots; got {key!r}")
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                v = math.nan
+            if math.isnan(v) or (math.isinf(v) and slot not in _MAY_BE_INF):
+                raise ConfigError(f"changes[{slot}] must be a finite number; got {value!r}")
+            coef[slot] = v
+        c = coef
+        for tau_x in (L.C_OPOV_TAU_X, L.C_FPOV_TAU_X):
+            if not c[L.C_ACT_TAU] + c[tau_x] > 0:
+                raise ConfigError(
+                    f"the servo time constant must stay > 0; got {c[L.C_ACT_TAU] + c[tau_x]!r} s"
+                )
+        for slot, what in ((L.C_OPOV_SLEW, "slew rate"), (L.C_FPOV_SLEW, "slew rate"),
+                           (L.C_OPOV_K_X, "characteristic factor"),
+                           (L.C_FPOV_K_X, "characteristic factor")):  # fmt: skip
+            if not c[slot] > 0:
+                raise ConfigError(f"a valve's {what} must be > 0; got {c[slot]!r}")
+        for slot in (L.C_OPOV_PLAY, L.C_FPOV_PLAY):
+            if not c[slot] >= 0:
+                raise ConfigError(f"a valve's play must be >= 0 deg; got {c[slot]!r}")
         model = EngineModel(self.params, self.table)
         model.__dict__["calibration"] = replace(self.calibration, coef=coef)  # the cached value
         return model

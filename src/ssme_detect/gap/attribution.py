@@ -36,7 +36,8 @@ effect outside the library leaves a gap the noise cannot account for, and the an
 then "unexplained" rather than the stand-in. Held-out runs with no gap of their own
 (:math:`E_\text{before}` within ``NO_GAP_Z`` = 3 standard deviations of zero) cannot show a
 shrink; there a candidate is significant on its evidence if it leaves the held-out runs
-within the noise, and explains the gap by the calibration runs' leftover.
+within the noise, and explains the gap by the calibration runs' leftover. The ``noise``
+candidate changes no prediction; its own test (a white residual) stands for this one.
 
 The verdict is the best candidate that explains the gap, ``"unexplained"`` when there is
 none, and ``"ambiguous"`` when another one is not told from the best (listed in
@@ -131,14 +132,13 @@ class Attribution:
     pair: dict[str, Any] | None = None
     correction: tuple[tuple[Candidate, float], ...] = field(default=(), repr=False)
     scores: dict[tuple[str, str], np.ndarray] = field(default_factory=dict, repr=False)
+    tie: float = 2.0
 
-    def without(
-        self, effect: str, *, tie: float = 2.0
-    ) -> tuple[str, str | None, list[dict[str, str]]]:
+    def without(self, effect: str) -> tuple[str, str | None, list[dict[str, str]]]:
         """The decision had ``effect`` not been in the library (leave-one-effect-out:
         the other candidates' fits do not depend on the library)."""
         rest = [f for f in self.ranking if f.effect != effect]
-        return decide(rest, tie=tie, scores=self.scores)
+        return decide(rest, tie=self.tie, scores=self.scores)
 
     def corrected(
         self, u: np.ndarray, y_sim: np.ndarray, dt: float, simulate: Simulator | None = None
@@ -353,6 +353,7 @@ def _pair(
     n_grid: int,
     excess: _Excess,
     ex0: float,
+    ex0_cal: float,
 ) -> tuple[dict[str, Any], tuple[Candidate, float]] | None:
     """The greedy second effect on top of the best one, if it earns its parameter; with
     the held-out leftover of the pair (as for single candidates)."""
@@ -400,6 +401,8 @@ def _pair(
         ex, ex_sd = excess(h_real, h_pred)
         out["leftover"] = _ratio(ex, ex0)
         out["leftover_z"] = ex / ex_sd if ex_sd > 0 else float("nan")
+        out["leftover_cal"] = _ratio(excess(real, _predict(c2, t2, u, y_sim, dt, simulate,
+                                                           [(c1, t1)]))[0], ex0_cal)  # fmt: skip
         second = (c2, t2)
     return None if out is None or second is None else (out, second)
 
@@ -427,7 +430,7 @@ def vuong_z(a: np.ndarray, b: np.ndarray, lags: int = 25) -> float:
     for k in range(1, min(lags, n - 1) + 1):
         lrv += 2.0 * (1.0 - k / (lags + 1.0)) * float(dc[k:] @ dc[:-k]) / n
     if lrv <= 0:
-        return float("inf") if d.mean() != 0 else 0.0
+        return float(np.copysign(np.inf, d.mean())) if d.mean() != 0 else 0.0
     return float(np.sqrt(n) * d.mean() / np.sqrt(lrv))
 
 
@@ -439,9 +442,10 @@ def decide(
     z_tie: float = 1.96,
 ) -> tuple[str, str | None, list[dict[str, str]]]:
     """Verdict, its channel, and the tied candidates, from fitted candidates: the best
-    significant one, ``"unexplained"`` when none is, ``"ambiguous"`` when another
-    significant one is not told from the best: its evidence within ``tie``, or (given
-    the samples' ``scores``) Vuong's test not rejecting equal fit at 5 %
+    one that is significant and explains the gap (``adequate``), ``"unexplained"`` when
+    none is, ``"ambiguous"`` when another such one is not told from the best: its
+    evidence within ``tie``, or (given the samples' ``scores``) Vuong's test not
+    rejecting equal fit at 5 %
     (:func:`vuong_z` within ``z_tie``). See the module notes."""
     sig = sorted((f for f in fits if f.significant and f.adequate), key=lambda f: -f.evidence)
     if not sig:
@@ -564,19 +568,24 @@ def attribute(
     c1, t1 = (None, 0.0) if best is None else thetas.get((best.effect, best.channel), (None, 0.0))
     fix: tuple[tuple[Candidate, float], ...] = () if c1 is None else ((c1, t1),)
     if verdict == "ambiguous":
-        return Attribution(fits, verdict, None, tied, list(untested), None, fix, scores)
+        return Attribution(fits, verdict, None, tied, list(untested), None, fix, scores, tie)
     found = None
     if pairs and c1 is not None and best is not None and best.significant:
         found = _pair((c1, t1, best), cands, cal, held, dt, weights, bic0, simulate,
-                      threshold, min_shrink, n_grid, excess, ex0)  # fmt: skip
+                      threshold, min_shrink, n_grid, excess, ex0, ex0_cal)  # fmt: skip
     pair = None if found is None else found[0]
+    if found is not None:
+        fix = (*fix, found[1])  # the pair explains more: the correction has both
     if verdict == "unexplained":
-        # no single effect explains the gap: a pair may, if its leftover is adequate
+        # no single effect explains the gap: a pair may, if its leftover is small (as for
+        # single candidates: the calibration runs' where the held-out runs show no gap)
         ok = found is not None and (
-            found[0]["leftover"] <= max_leftover or found[0]["leftover_z"] <= leftover_z
+            (found[0]["leftover"] <= max_leftover or found[0]["leftover_z"] <= leftover_z)
+            if held_gap
+            else found[0]["leftover_cal"] <= max_leftover
         )
-        if not ok or best is None or found is None:
-            return Attribution(fits, verdict, None, tied, list(untested), pair, (), scores)
-        return Attribution(fits, best.effect, best.channel, [], list(untested), pair,
-                           (*fix, found[1]), scores)  # fmt: skip
-    return Attribution(fits, verdict, channel, [], list(untested), pair, fix, scores)
+        if not ok or best is None:
+            return Attribution(fits, verdict, None, tied, list(untested), pair, (), scores, tie)
+        return Attribution(fits, best.effect, best.channel, [], list(untested), pair, fix,
+                           scores, tie)  # fmt: skip
+    return Attribution(fits, verdict, channel, [], list(untested), pair, fix, scores, tie)

@@ -128,6 +128,13 @@ def diagnose_gap(
         raise ConfigError(f"n_grid must be an integer >= 3; got {n_grid!r}")
     if not isinstance(heldout_every, int) or heldout_every < 2:
         raise ConfigError(f"heldout_every must be an integer >= 2; got {heldout_every!r}")
+    for k, v in (noise_var or {}).items():
+        if k not in real.outputs:
+            raise ConfigError(
+                f"noise_var keys must be outputs among {list(real.outputs)}; got {k!r}"
+            )
+        if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
+            raise ConfigError(f"noise_var[{k!r}] must be a finite variance > 0; got {v!r}")
     if region is not None and region not in real.outputs:
         raise ConfigError(f"region must be an output among {list(real.outputs)}; got {region!r}")
     n_valid = np.isfinite(real.y).all(axis=2).sum(axis=1)

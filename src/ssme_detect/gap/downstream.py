@@ -94,12 +94,15 @@ def downstream_study(
     from ..detect import NPThreshold
     from ..engine import simulate
     from ..engine.simulate import resolve_profile
+    from ..errors import ConfigError
     from ..pipeline import default_linked_model, schedule_of
     from ..residuals import StateSpaceModel
     from .diagnosis import diagnose_gap
     from .intake import RealRuns
     from .simulators import EngineSimulator
 
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed must be an integer >= 0; got {seed!r}")
     lm = linked if linked is not None else default_linked_model()
     rng = np.random.default_rng([seed, 31])
     base = simulate("paper", noise="none", seed=None)

@@ -98,6 +98,13 @@ class HiddenEffect:
     def __post_init__(self) -> None:
         if self.effect not in EFFECTS:
             raise ConfigError(f"effect must be one of {sorted(EFFECTS)}; got {self.effect!r}")
+        try:
+            theta = float(self.theta)
+        except (TypeError, ValueError):
+            theta = math.nan
+        if not math.isfinite(theta):
+            raise ConfigError(f"theta must be a finite number; got {self.theta!r}")
+        object.__setattr__(self, "theta", theta)
 
 
 def _valve(channel: str) -> str:
@@ -181,6 +188,11 @@ def _fine_run(
 
     from ..engine.faults import parse_faults
 
+    sensor = [f.spec for f in parse_faults(list(extra)) if f.is_sensor]
+    if sensor:
+        raise ConfigError(
+            f"faults must be engine faults (the outputs are noise-free); got {sensor}"
+        )
     model, faults = _engine_and_faults(h)
     # an effect made by an engine fault acts from PREROLL_S before the record, so the
     # record starts in the degraded engine's steady state, as a real one's would

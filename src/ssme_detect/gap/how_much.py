@@ -69,10 +69,16 @@ def how_much(
     def white(pred: np.ndarray) -> dict[str, float]:
         return {c: ljung_box_p(real[..., j] - pred[..., j]) for j, c in enumerate(chans)}
 
-    answer = [
+    answer: list[dict[str, Any]] | None = [
         {"effect": c.effect.name, "channel": c.channel, "params": {c.effect.parameter: float(t)}}
         for c, t in att.correction
     ] or None
+    if att.verdict == "noise":  # it changes the detector's design, not the prediction
+        fit = next(
+            f for f in att.ranking if (f.effect, f.channel) == ("noise", att.verdict_channel)
+        )
+        answer = [{"effect": "noise", "channel": fit.channel, "params": dict(fit.params),
+                   "applied_to": "the detector's design (its noise variance)"}]  # fmt: skip
     out: dict[str, Any] = {
         "answer": answer,
         "nrmse_before": per_channel(channel_nrmse(real, y_sim)),
@@ -83,11 +89,8 @@ def how_much(
     if noise_var is not None and all(c in noise_var for c in chans):
         var0 = np.array([float(noise_var[c]) for c in chans])
         var1 = var0.copy()
-        if att.verdict == "noise" and att.verdict_channel in chans:
-            fit = next(
-                f for f in att.ranking if (f.effect, f.channel) == ("noise", att.verdict_channel)
-            )
-            var1[chans.index(att.verdict_channel)] += fit.params["sigma"] ** 2
+        if att.verdict == "noise" and answer is not None and att.verdict_channel in chans:
+            var1[chans.index(att.verdict_channel)] += answer[0]["params"]["sigma"] ** 2
         before, n = false_alarm_rate(real - y_sim, var0, alpha)
         fixed, _ = false_alarm_rate(real - after, var1, alpha)
         per_hour = 3600.0 / dt

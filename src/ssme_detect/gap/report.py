@@ -84,16 +84,20 @@ def gap_markdown(doc: dict[str, Any]) -> str:
                   f"Correction: {ans or 'none (unexplained)'}.", "",
                   "| channel | NRMSE before | after | Ljung-Box p before | after |",
                   "|---|---|---|---|---|"]  # fmt: skip
+        p2 = "{:.2g}"
         for ch in hm["nrmse_before"]:
             lines.append(
                 f"| `{ch}` | {_f(hm['nrmse_before'][ch])} | {_f(hm['nrmse_after'][ch])} "
-                f"| {hm['ljung_box_p_before'][ch]:.2g} | {hm['ljung_box_p_after'][ch]:.2g} |"
+                f"| {_f(hm['ljung_box_p_before'][ch], p2)} "
+                f"| {_f(hm['ljung_box_p_after'][ch], p2)} |"
             )
         det = hm.get("detector")
         if det:
+            f0 = "{:.0f}"
             lines += ["", f"False alarms ({det['test']}, designed on the simulator for "
-                      f"{det['design_per_hour']:.0f}/h): {det['before_per_hour']:.0f}/h before, "
-                      f"{det['after_per_hour']:.0f}/h after, over {det['n_samples']} "
+                      f"{_f(det['design_per_hour'], f0)}/h): "
+                      f"{_f(det['before_per_hour'], f0)}/h before, "
+                      f"{_f(det['after_per_hour'], f0)}/h after, over {det['n_samples']} "
                       "held-out samples."]  # fmt: skip
     return "\n".join(lines) + "\n"
 

@@ -90,7 +90,13 @@ class EngineSimulator:
         self.dt, self.outputs, self.inputs = dt, tuple(outputs), tuple(inputs)
         self._idx = [COLUMNS.index(c) for c in outputs]
         self.loss, self.offset = float(hpft_efficiency_loss), float(inlet_offset_psia)
-        self.faults = tuple(f.spec for f in parse_faults(list(faults)))
+        parsed = parse_faults(list(faults))
+        sensor = [f.spec for f in parsed if f.is_sensor]
+        if sensor:
+            raise ConfigError(
+                f"faults must be engine faults (the outputs are noise-free); got {sensor}"
+            )
+        self.faults = tuple(f.spec for f in parsed)
         self._model = (
             off_design_engine(hpft_efficiency_loss=self.loss, inlet_offset_psia=self.offset)
             if self.loss or self.offset

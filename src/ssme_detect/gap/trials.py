@@ -105,6 +105,13 @@ class TrialSettings:
             raise ConfigError(f"TrialSettings.n_runs must be an integer >= 3; got {self.n_runs!r}")
         if not self.duration_s >= 4.0:
             raise ConfigError(f"TrialSettings.duration_s must be >= 4 s; got {self.duration_s!r}")
+        if not isinstance(self.n_grid, int) or self.n_grid < 3:
+            raise ConfigError(f"TrialSettings.n_grid must be an integer >= 3; got {self.n_grid!r}")
+        if not isinstance(self.heldout_every, int) or not 2 <= self.heldout_every <= self.n_runs:
+            raise ConfigError(
+                "TrialSettings.heldout_every must be an integer in [2, n_runs]; got "
+                f"{self.heldout_every!r}"
+            )
 
 
 def _sigma() -> np.ndarray:
@@ -154,8 +161,11 @@ def _calibrate(
     make: Callable[[HiddenEffect], np.ndarray],
     y0: np.ndarray,
     sigma: np.ndarray,
+    top: float | None = None,
 ) -> tuple[HiddenEffect, float]:
-    """The hidden effect whose SNR is ``target`` (or the nearest its limits allow)."""
+    """The hidden effect whose SNR is ``target`` (or the nearest its limits allow);
+    ``top`` is the level a hidden full scale is set below (by default the runs'
+    maximum of the channel)."""
     if name == "noise":
         j = OUTPUTS.index(channel)
         return HiddenEffect(name, channel, target * float(sigma[j])), target
@@ -168,7 +178,7 @@ def _calibrate(
     lo, hi = LIMITS[name]
     j = OUTPUTS.index(channel) if channel in OUTPUTS else 0
     scale = float(np.std(y0[..., j])) if name == "saturation" else 1.0
-    top = float(np.max(y0[..., j]))
+    top = float(np.max(y0[..., j])) if top is None else top
 
     def hidden(m: float) -> HiddenEffect:
         if name == "saturation":
@@ -208,14 +218,29 @@ def _correct(
     return verdict == truth.effect and channel == truth.channel
 
 
+def _check_seed(name: str, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise ConfigError(f"{name} must be an integer >= 0; got {v!r}")
+    return v
+
+
 def run_trial(index: int, seed: int, settings: TrialSettings | None = None) -> dict[str, Any]:
-    """Trial ``index`` of the campaign ``seed``: draw, make, diagnose, record."""
+    """Trial ``index`` of the campaign ``seed``: draw, make, diagnose, record (in one
+    BLAS thread: trials run side by side in worker processes)."""
+    from threadpoolctl import threadpool_limits
+
+    _check_seed("index", index)
+    _check_seed("seed", seed)
+    with threadpool_limits(1):
+        return _run_trial(index, seed, settings or TrialSettings())
+
+
+def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
     from ..engine.sensors import DEFAULT_NOISE
     from .diagnosis import diagnose_gap
     from .intake import RealRuns
     from .simulators import EngineSimulator
 
-    s = settings or TrialSettings()
     rng = np.random.default_rng([seed, index])
     name, channel, sign, target = draw_effect(rng)
     u = _profiles_commands(rng, s)
@@ -229,7 +254,11 @@ def run_trial(index: int, seed: int, settings: TrialSettings | None = None) -> d
             u, OUTPUTS, s.dt, h, list(sigma), np.random.default_rng([seed, index, 2])
         )
 
-    truth, snr = _calibrate(name, channel, sign, target, make, y0, sigma)
+    # a hidden full scale sits below the calibration runs' maximum (the diagnosis' split)
+    held0 = list(range(s.heldout_every - 1, s.n_runs, s.heldout_every))
+    cal0 = [i for i in range(s.n_runs) if i not in held0]
+    top = float(np.max(y0[cal0][..., OUTPUTS.index(channel)])) if channel in OUTPUTS else None
+    truth, snr = _calibrate(name, channel, sign, target, make, y0, sigma, top)
     y = make(truth) + sigma * noise_rng.standard_normal(y0.shape)
     t = np.arange(u.shape[1]) * s.dt
     real = RealRuns(tuple(f"run{i}" for i in range(s.n_runs)), t, u, y, INPUTS, OUTPUTS)
@@ -335,9 +364,8 @@ def score(
 
 
 def gap_trials(
-    n: int, seed: int = 0, *, n_jobs: int = 1, settings: TrialSettings | None = None,
-    progress: bool = False,
-) -> dict[str, Any]:  # fmt: skip
+    n: int, seed: int = 0, *, n_jobs: int = 1, settings: TrialSettings | None = None
+) -> dict[str, Any]:
     """Run ``n`` trials (over ``n_jobs`` processes) and score them; the per-trial records
     are under ``"trials"``."""
     from joblib import Parallel, delayed
@@ -346,11 +374,9 @@ def gap_trials(
         raise ConfigError(f"n must be an integer >= 1; got {n!r}")
     if not isinstance(n_jobs, int) or n_jobs < 1:
         raise ConfigError(f"n_jobs must be an integer >= 1; got {n_jobs!r}")
+    _check_seed("seed", seed)
     s = settings or TrialSettings()
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(1):
-        trials = Parallel(n_jobs=n_jobs)(delayed(run_trial)(i, seed, s) for i in range(n))
+    trials = Parallel(n_jobs=n_jobs)(delayed(run_trial)(i, seed, s) for i in range(n))
     out = score(trials)
     out["seed"] = seed
     out["settings"] = asdict(s)
