@@ -249,7 +249,8 @@ def _with_reference(
     c: Candidate, u: np.ndarray, y_sim: np.ndarray, design: Mapping[str, float]
 ) -> Candidate:
     """``c`` with its reference: the simulator's design value of an input where it has
-    one (``"mean"`` effects), else the calibration runs' statistic (see the effects)."""
+    one (``"mean"`` effects), else the statistic over the runs' inputs or simulated
+    outputs (see the effects)."""
     kind = c.effect.reference
     if kind is None:
         return c
@@ -496,8 +497,11 @@ def attribute(
     """
     real, u, y_sim = cal
     h_real, h_u, h_sim = held
+    # references from the simulator's side of every run (its inputs and predictions, no
+    # real held-out data), so that held-out runs see the same full scale and pivot
     design = getattr(simulate, "design_inputs", None) or {}
-    cands = [_with_reference(c, u, y_sim, design) for c in cands]
+    all_u, all_sim = np.concatenate([u, h_u]), np.concatenate([y_sim, h_sim])
+    cands = [_with_reference(c, all_u, all_sim, design) for c in cands]
     rss0, n0 = _rss(real, y_sim)
     weights = np.where(n0 > 0, n0 / np.maximum(rss0, 1e-300), 0.0)
     bic0 = _bic(rss0, n0, 0)

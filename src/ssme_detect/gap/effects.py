@@ -33,18 +33,19 @@ Process:
   design position :math:`u_d`, :math:`u' = u_d + (1 + k)(u - u_d)` (a steeper or
   flatter flow characteristic, to first order about the point the model was calibrated
   at: the simulator's ``design_inputs`` where it has them, as the engine does, else the
-  calibration runs' mean);
+  runs' mean command);
 - ``turbine-efficiency`` :math:`\eta` [fraction]: an HPFTP turbine efficiency loss
   (engine model only);
 - ``inlet-pressure`` :math:`\Delta p` [psia]: the pump inlet pressures offset (engine
   model only);
 - ``saturation`` :math:`s` [channel units]: the channel clipped at a fixed level
-  :math:`s` below the calibration runs' simulated maximum :math:`y_{\max}`,
+  :math:`s` below the simulated maximum :math:`y_{\max}` over the runs (calibration and
+  held-out: the simulator's side, no real data),
   :math:`y' = \min(y, y_{\max} - s)` (a transducer's full scale).
 
-``reference`` names the statistic of the calibration runs an effect is defined against
-(``"mean"`` or ``"max"`` of the channel), computed once and passed as ``ref`` so that
-held-out runs see the same characteristic.
+``reference`` names the statistic an effect is defined against (``"mean"`` or ``"max"``
+of the channel over the runs' inputs or simulated outputs), computed once and passed as
+``ref`` so that held-out runs see the same characteristic.
 """
 
 from __future__ import annotations

@@ -271,7 +271,7 @@ def hidden_outputs(
 def equivalent(h: HiddenEffect, t_s: np.ndarray, ref: float) -> float:
     """The parameter of ``h``'s candidate that would match it to first order.
 
-    ``ref`` is the candidate's reference (the calibration runs' simulated maximum for
+    ``ref`` is the candidate's reference (the runs' simulated maximum for
     ``saturation``, the pivot command for ``valve-characteristic``; ignored otherwise).
     The drift's is the least-squares slope through the origin of its warm-up over the
     run, ``saturation``'s the margin of the full scale below ``ref``, and the valve

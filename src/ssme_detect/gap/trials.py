@@ -254,11 +254,7 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
             u, OUTPUTS, s.dt, h, list(sigma), np.random.default_rng([seed, index, 2])
         )
 
-    # a hidden full scale sits below the calibration runs' maximum (the diagnosis' split)
-    held0 = list(range(s.heldout_every - 1, s.n_runs, s.heldout_every))
-    cal0 = [i for i in range(s.n_runs) if i not in held0]
-    top = float(np.max(y0[cal0][..., OUTPUTS.index(channel)])) if channel in OUTPUTS else None
-    truth, snr = _calibrate(name, channel, sign, target, make, y0, sigma, top)
+    truth, snr = _calibrate(name, channel, sign, target, make, y0, sigma)
     y = make(truth) + sigma * noise_rng.standard_normal(y0.shape)
     t = np.arange(u.shape[1]) * s.dt
     real = RealRuns(tuple(f"run{i}" for i in range(s.n_runs)), t, u, y, INPUTS, OUTPUTS)
@@ -272,13 +268,11 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
         n_grid=s.n_grid,
     )
     att = res.attribution
-    held = [i for i in range(s.n_runs) if f"run{i}" in res.heldout]
-    cal = [i for i in range(s.n_runs) if i not in held]
     if truth.effect == "valve-characteristic":
         ref = sim.design_inputs[truth.channel]
-    else:  # saturation's: the calibration runs' simulated maximum
+    else:  # saturation's: the simulated maximum over the runs
         j = OUTPUTS.index(truth.channel) if truth.channel in OUTPUTS else 0
-        ref = float(np.max(y0[cal][..., j]))
+        ref = float(np.max(y0[..., j]))
     eq = equivalent(truth, t, ref)
     mine = next(
         (f for f in att.ranking if (f.effect, f.channel) == (truth.effect, truth.channel)), None
