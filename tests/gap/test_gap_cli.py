@@ -149,7 +149,12 @@ def test_gap_trials_cli_contract(tmp_path: Path) -> None:
     assert doc["n_trials"] == 2
     assert len(doc["trials"]) == 2
     for t in doc["trials"]:
-        assert t["shrink_ratio"] >= 1.0 or t["verdict"] != "unexplained"
+        # the shrink of the answer: 1 when nothing is added, else the chosen fit's
+        if t["verdict"] == "unexplained":
+            assert t["shrink_ratio"] == 1.0
+        else:
+            chosen = [f for f in t["ranking"] if f["significant"] and f["adequate"]]
+            assert t["shrink_ratio"] == chosen[0]["shrink_ratio"]
         assert t["truth"]["effect"] in doc["confusion"]
         assert t["ranking"]  # the diagnosis' fits are kept
     assert sum(sum(r.values()) for r in doc["confusion"].values()) == 2

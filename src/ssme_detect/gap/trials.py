@@ -282,7 +282,7 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
         None,
     )
     if att.verdict == "ambiguous":
-        chosen = next((f for f in att.ranking if f.significant), None)
+        chosen = next((f for f in att.ranking if f.significant and f.adequate), None)
     withheld = att.without(truth.effect)
     return {
         "index": index,
