@@ -683,6 +683,9 @@ def gap(
     ] = None,
     dt: Annotated[float, typer.Option(help="The model's sample interval [s].")] = 0.04,
     region: Annotated[str | None, typer.Option(help="Output whose bins define regions.")] = None,
+    max_leftover: Annotated[
+        float, typer.Option(help="Largest share of the gap an explanation may leave.")
+    ] = 0.2,
     report: Annotated[Path | None, typer.Option(help="Folder for gap.md and the plots.")] = None,
     json_path: JsonOpt = None,
 ) -> None:
@@ -704,6 +707,8 @@ def gap(
         raise ConfigError(f"--report must be a folder; got the file {str(report)!r}")
     if model is not None and model != "engine" and not model.startswith("linked:"):
         raise ConfigError(f"--model must be 'engine' or 'linked:PATH'; got {model!r}")
+    if not 0 < max_leftover <= 1:  # before reading anything
+        raise ConfigError(f"max_leftover must be in (0, 1]; got {max_leftover!r}")
     ins = tuple(c.strip() for c in inputs.split(",") if c.strip())
     outs = tuple(c.strip() for c in outputs.split(",") if c.strip())
     conv = {}
@@ -718,13 +723,13 @@ def gap(
     noise = {c: DEFAULT_NOISE[c] ** 2 for c in outs if c in DEFAULT_NOISE}
     if model is not None:
         simulator, is_engine = model_simulator(model, real_runs)
-        result = diagnose_gap(
-            real_runs, simulator=simulator, engine=is_engine, noise_var=noise, region=region
-        )
+        result = diagnose_gap(real_runs, simulator=simulator, engine=is_engine, noise_var=noise,
+                              region=region, max_leftover=max_leftover)  # fmt: skip
     else:  # exactly one of --sim and --model was checked above
         # --rename and --units describe the real files; the simulated ones are the model's
         sim_runs = read_runs(cast(Path, sim), inputs=ins, outputs=outs, dt=dt)
-        result = diagnose_gap(real_runs, sim=sim_runs, noise_var=noise, region=region)
+        result = diagnose_gap(real_runs, sim=sim_runs, noise_var=noise, region=region,
+                              max_leftover=max_leftover)  # fmt: skip
     doc = result.to_dict()
     doc["intake"] = real_runs.report
     config = {"command": "gap", "real": str(real), "sim": None if sim is None else str(sim),

@@ -179,3 +179,10 @@ def test_gap_trials_cli_refuses_bad_input(
 def test_gap_downstream_cli_refuses_bad_jobs(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["gap-downstream", "--jobs", "0"]) == 2
     assert "--jobs must be -1 or an integer >= 1; got 0" in capsys.readouterr().err
+
+
+def test_gap_cli_refuses_a_bad_leftover(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    real, sim = _write_pairs(tmp_path, None)
+    rc = main(["gap", "--real", str(real), "--sim", str(sim), "--max-leftover", "0"])
+    assert rc == 2
+    assert "max_leftover must be in (0, 1]; got 0.0" in capsys.readouterr().err

@@ -95,6 +95,8 @@ def diagnose_gap(
     max_lag_s: float = 1.0,
     pairs: bool = True,
     n_grid: int = 21,
+    max_leftover: float = 0.2,
+    leftover_z: float = 3.0,
 ) -> GapResult:
     """Diagnose the gap between ``real`` and the simulator (see the module notes).
 
@@ -121,9 +123,17 @@ def diagnose_gap(
         Run the greedy search for a second effect.
     n_grid
         Grid points of each candidate's parameter search before the Brent refinement.
+    max_leftover, leftover_z
+        When a candidate explains the gap: it leaves at most this share of the held-out
+        gap's excess over the noise, or a leftover within this many noise standard
+        deviations (:mod:`~ssme_detect.gap.attribution`).
     """
     if (sim is None) == (simulator is None):
         raise ConfigError("give exactly one of sim (paired runs) or simulator (a model to re-run)")
+    if not (isinstance(max_leftover, int | float) and 0 < max_leftover <= 1):
+        raise ConfigError(f"max_leftover must be in (0, 1]; got {max_leftover!r}")
+    if not (isinstance(leftover_z, int | float) and leftover_z > 0):
+        raise ConfigError(f"leftover_z must be > 0; got {leftover_z!r}")
     if not isinstance(n_grid, int) or n_grid < 3:
         raise ConfigError(f"n_grid must be an integer >= 3; got {n_grid!r}")
     if not isinstance(heldout_every, int) or heldout_every < 2:
@@ -217,6 +227,8 @@ def diagnose_gap(
         untested=untested,
         pairs=pairs,
         n_grid=n_grid,
+        max_leftover=max_leftover,
+        leftover_z=leftover_z,
     )
     much = how_much(
         att,
