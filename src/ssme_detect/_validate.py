@@ -11,7 +11,7 @@ from typing import Any
 
 from .errors import ConfigError, describe
 
-__all__ = ["check_finite", "check_in_range", "check_positive", "check_sample_grid"]
+__all__ = ["check_finite", "check_in_range", "check_positive", "check_sample_grid", "check_seed"]
 
 
 def _as_float(name: str, value: Any) -> float:
@@ -22,6 +22,13 @@ def _as_float(name: str, value: Any) -> float:
     except (TypeError, ValueError):
         raise ConfigError(f"{name} must be a real number; got {describe(value)}") from None
     return out
+
+
+def check_seed(name: str, value: Any) -> int:
+    """Return ``value`` if it is an integer >= 0 (a numpy seed), else raise."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ConfigError(f"{name} must be an integer >= 0; got {value!r}")
+    return value
 
 
 def check_finite(name: str, value: Any) -> float:

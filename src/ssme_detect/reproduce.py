@@ -38,7 +38,14 @@ from .errors import ConfigError, describe
 from .ident.linked import LinkedModel
 from .pipeline import default_linked_model, engine_residuals
 
-__all__ = ["PaperSettings", "fault_windows", "interpolated_training_set", "reproduce"]
+__all__ = [
+    "PaperSettings",
+    "fault_windows",
+    "interpolated_faults",
+    "interpolated_training_set",
+    "reproduce",
+    "stuck_test_faults",
+]
 
 TRAINING = (
     ("opov", 45.0),
@@ -49,6 +56,29 @@ TRAINING = (
     ("fpov", 59.5),
 )
 TESTS = (("opov", 47.5), ("fpov", 55.0))
+
+
+def interpolated_faults(rng: np.random.Generator, n_interpolated: int) -> list[tuple[str, float]]:
+    """The paper's six training faults plus ``n_interpolated`` stuck angles per valve
+    drawn uniformly between that valve's training extremes."""
+    faults = list(TRAINING)
+    for valve in ("opov", "fpov"):
+        anchors = [sev for v, sev in TRAINING if v == valve]
+        faults += [
+            (valve, float(x)) for x in rng.uniform(min(anchors), max(anchors), n_interpolated)
+        ]
+    return faults
+
+
+def stuck_test_faults(n: int, rng: np.random.Generator) -> list[tuple[str, float]]:
+    """``n`` test faults: the valve alternating (OPOV first), the stuck angle uniform in
+    that valve's training range."""
+    out = []
+    for i in range(n):
+        valve = ("opov", "fpov")[i % 2]
+        sev = [s for v, s in TRAINING if v == valve]
+        out.append((valve, float(rng.uniform(min(sev), max(sev)))))
+    return out
 
 
 @dataclass(frozen=True)
@@ -139,13 +169,7 @@ def interpolated_training_set(
     uniformly between its training extremes (seed ``s.seed``), with the default sensor
     noise (seeds from ``10_000 + s.seed``).
     """
-    rng = np.random.default_rng(s.seed)
-    faults = list(TRAINING)
-    for valve in ("opov", "fpov"):
-        anchors = [sev for v, sev in TRAINING if v == valve]
-        faults += [
-            (valve, float(x)) for x in rng.uniform(min(anchors), max(anchors), s.n_interpolated)
-        ]
+    faults = interpolated_faults(np.random.default_rng(s.seed), s.n_interpolated)
     pc, mr = fault_windows(linked, faults, noise="default", seed=10_000 + s.seed)
     return faults, pc, mr
 

@@ -26,7 +26,12 @@ import numpy as np
 
 from ..classify import TwoLevelClassifier
 from ..ident.linked import LinkedModel
-from ..reproduce import TRAINING, PaperSettings, fault_windows, interpolated_training_set
+from ..reproduce import (
+    PaperSettings,
+    fault_windows,
+    interpolated_training_set,
+    stuck_test_faults,
+)
 from .metrics import confusion
 
 __all__ = ["LABELS", "IsolationResult", "isolation_benchmark"]
@@ -53,13 +58,7 @@ class IsolationResult:
 
 
 def _test_faults(n: int, seed: int) -> list[tuple[str, float]]:
-    rng = np.random.default_rng([seed, 7])
-    out = []
-    for i in range(n):
-        valve = ("opov", "fpov")[i % 2]
-        sev = [s for v, s in TRAINING if v == valve]
-        out.append((valve, float(rng.uniform(min(sev), max(sev)))))
-    return out
+    return stuck_test_faults(n, np.random.default_rng([seed, 7]))
 
 
 def _mae(true: np.ndarray, est: np.ndarray, ok: np.ndarray) -> float | None:

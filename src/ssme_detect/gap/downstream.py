@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import check_seed
 from ..engine.sensors import DEFAULT_NOISE
 from .hidden import HiddenEffect, hidden_outputs
 
@@ -46,28 +47,6 @@ DEFAULT_STUDY: tuple[HiddenEffect, ...] = (
     HiddenEffect("actuator-lag", "fpov_cmd_deg", 0.1),
     HiddenEffect("turbine-efficiency", "engine", 0.01),
 )
-
-
-def _stuck(n: int, rng: np.random.Generator) -> list[tuple[str, float]]:
-    from ..reproduce import TRAINING
-
-    out = []
-    for i in range(n):
-        valve = ("opov", "fpov")[i % 2]
-        sev = [s for v, s in TRAINING if v == valve]
-        out.append((valve, float(rng.uniform(min(sev), max(sev)))))
-    return out
-
-
-def _training(rng: np.random.Generator, n_interpolated: int) -> list[tuple[str, float]]:
-    from ..reproduce import TRAINING
-
-    faults = list(TRAINING)
-    for valve in ("opov", "fpov"):
-        anchors = [s for v, s in TRAINING if v == valve]
-        lo, hi = min(anchors), max(anchors)
-        faults += [(valve, float(x)) for x in rng.uniform(lo, hi, n_interpolated)]
-    return faults
 
 
 def _spec(valve: str, sev: float) -> str:
@@ -94,15 +73,14 @@ def downstream_study(
     from ..detect import NPThreshold
     from ..engine import simulate
     from ..engine.simulate import resolve_profile
-    from ..errors import ConfigError
     from ..pipeline import default_linked_model, schedule_of
+    from ..reproduce import interpolated_faults, stuck_test_faults
     from ..residuals import StateSpaceModel
     from .diagnosis import diagnose_gap
     from .intake import RealRuns
     from .simulators import EngineSimulator
 
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"seed must be an integer >= 0; got {seed!r}")
+    check_seed("seed", seed)
     lm = linked if linked is not None else default_linked_model()
     rng = np.random.default_rng([seed, 31])
     base = simulate("paper", noise="none", seed=None)
@@ -150,12 +128,12 @@ def downstream_study(
 
     # 3: the same real runs for before and after
     ff_pc, ff_mr = windows(real(n_false_alarm))
-    tests = _stuck(n_test, rng)
+    tests = stuck_test_faults(n_test, rng)
     t_pc = np.empty((n_test, t.size))
     t_mr = np.empty_like(t_pc)
     for i, (v, s) in enumerate(tests):
         t_pc[i], t_mr[i] = (w[0] for w in windows(real(1, (_spec(v, s),))))
-    train = _training(rng, n_interpolated)
+    train = interpolated_faults(rng, n_interpolated)
     valves = np.array([v for v, _ in train])
     sev = np.array([s for _, s in train])
     t_valve = np.array([v for v, _ in tests])

@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import check_seed
 from ..errors import ConfigError
 from .effects import EFFECTS
 from .hidden import HiddenEffect, equivalent, hidden_outputs
@@ -218,19 +219,13 @@ def _correct(
     return verdict == truth.effect and channel == truth.channel
 
 
-def _check_seed(name: str, v: Any) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise ConfigError(f"{name} must be an integer >= 0; got {v!r}")
-    return v
-
-
 def run_trial(index: int, seed: int, settings: TrialSettings | None = None) -> dict[str, Any]:
     """Trial ``index`` of the campaign ``seed``: draw, make, diagnose, record (in one
     BLAS thread: trials run side by side in worker processes)."""
     from threadpoolctl import threadpool_limits
 
-    _check_seed("index", index)
-    _check_seed("seed", seed)
+    check_seed("index", index)
+    check_seed("seed", seed)
     with threadpool_limits(1):
         return _run_trial(index, seed, settings or TrialSettings())
 
@@ -368,7 +363,7 @@ def gap_trials(
         raise ConfigError(f"n must be an integer >= 1; got {n!r}")
     if not isinstance(n_jobs, int) or n_jobs < 1:
         raise ConfigError(f"n_jobs must be an integer >= 1; got {n_jobs!r}")
-    _check_seed("seed", seed)
+    check_seed("seed", seed)
     s = settings or TrialSettings()
     trials = Parallel(n_jobs=n_jobs)(delayed(run_trial)(i, seed, s) for i in range(n))
     out = score(trials)
