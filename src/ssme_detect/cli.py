@@ -684,7 +684,11 @@ def gap(
     dt: Annotated[float, typer.Option(help="The model's sample interval [s].")] = 0.04,
     region: Annotated[str | None, typer.Option(help="Output whose bins define regions.")] = None,
     max_leftover: Annotated[
-        float, typer.Option(help="Largest share of the gap an explanation may leave.")
+        float,
+        typer.Option(
+            help="Largest share of the gap an explanation may leave (sensor-lag: at most "
+            "0.05; sensor-bias, sensor-gain, delay: none beyond the noise)."
+        ),
     ] = 0.2,
     report: Annotated[Path | None, typer.Option(help="Folder for gap.md and the plots.")] = None,
     json_path: JsonOpt = None,

@@ -186,3 +186,69 @@ def test_noise_var_is_checked(runs) -> None:  # type: ignore[no-untyped-def]
                     ({"pc_psia": 0.0}, "must be a finite variance > 0")]:  # fmt: skip
         with pytest.raises(ConfigError, match=msg):
             diagnose_gap(real, sim=real, noise_var=nv)
+
+
+def test_tolerances_of_the_forms() -> None:
+    # exact forms may leave nothing beyond the noise; a lag little; the rest max_leftover
+    assert {n for n, e in EFFECTS.items() if e.tolerance == 0.0} == {
+        "sensor-bias", "sensor-gain", "delay",
+    }  # fmt: skip
+    assert effect("sensor-lag").allowed_leftover(0.2) == 0.05
+    assert effect("sensor-lag").allowed_leftover(0.01) == 0.01  # max_leftover caps it
+    assert effect("actuator-deadband").allowed_leftover(0.2) == 0.2
+    assert effect("sensor-bias").allowed_leftover(0.2) == 0.0
+
+
+def test_an_exact_form_that_leaves_more_than_the_noise_does_not_explain(runs) -> None:  # type: ignore[no-untyped-def]
+    # a 4 % span error of Pc: a bias takes all but the part that follows Pc's level,
+    # (g - 1)(y - mean y) -- a small fraction of the gap, yet far above the noise
+    u, y = runs
+    hidden = y.copy()
+    hidden[..., 0] *= 1.04
+    real = _noisy(hidden, 5)
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False)
+    cal, held = _split(real, u, y)
+    noise = {j: float(s * s) for j, s in enumerate(SIGMA)}
+    att = attribute(cal, held, cands, DT, noise_var=noise)
+    assert (att.verdict, att.verdict_channel) == ("sensor-gain", "pc_psia")
+    bias = next(f for f in att.ranking if (f.effect, f.channel) == ("sensor-bias", "pc_psia"))
+    assert bias.significant
+    assert bias.leftover < 0.2  # a fraction rule alone would take it
+    assert bias.leftover_z > 3.0
+    assert not bias.adequate
+    assert att.without("sensor-gain")[0] == "unexplained"  # the open-set answer
+
+
+def test_an_exact_form_must_leave_the_calibration_runs_within_the_noise_too() -> None:
+    # calibration runs sweep Pc from 2000 to 3200 psia; the held-out runs hold it at
+    # their mean, 2600, where a bias and a 4 % span error look alike. A bias leaves the
+    # held-out runs within the noise but the calibration runs 0.04 * (y - 2600), up to
+    # 24 psia = 4 sigma: only the calibration runs refuse it.
+    n = 200
+    y = np.broadcast_to([3000.0, 6.0, 35000.0, 28000.0], (6, n, 4)).copy()
+    y[:4, :, 0] = np.linspace(2000.0, 3200.0, n)
+    y[4:, :, 0] = 2600.0
+    u = np.zeros((6, n, 2))
+    real = _noisy(y * np.r_[1.04, 1.0, 1.0, 1.0], 11)
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False)
+    noise = {j: float(s * s) for j, s in enumerate(SIGMA)}
+    att = attribute(*_split(real, u, y), cands, DT, noise_var=noise)
+    bias = next(f for f in att.ranking if (f.effect, f.channel) == ("sensor-bias", "pc_psia"))
+    assert bias.significant
+    assert bias.leftover_z <= 3.0
+    assert bias.leftover_z_cal > 3.0
+    assert not bias.adequate
+    assert (att.verdict, att.verdict_channel) == ("sensor-gain", "pc_psia")
+    assert att.without("sensor-gain")[0] == "unexplained"
+
+
+def test_the_delay_candidate_keeps_the_gain() -> None:
+    # half a sample's dead time on a 2 Hz sine at 25 Hz: cubic Lagrange interpolation's
+    # error is at most |(mu+1) mu (mu-1) (mu-2)| / 4! (w dt)^4 = 0.0234 (w dt)^4 at
+    # mu = 1/2 (0.15 %), where linear interpolation's is (w dt)^2 / 8 (3 %)
+    w = 2 * np.pi * 2.0
+    t = np.arange(400) * DT
+    y = effect("delay").apply(np.sin(w * t), DT / 2, DT, 0.0)
+    err = np.abs(y - np.sin(w * (t - DT / 2)))[2:-2]
+    assert err.max() <= 0.5625 / 24 * (w * DT) ** 4 * 1.01
+    assert effect("delay").apply(np.sin(w * t), 0.1, DT, 0.0)[0] == 0.0  # before the start

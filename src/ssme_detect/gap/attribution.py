@@ -29,14 +29,21 @@ small. With :math:`E = \sum_j (\overline{e_j^2}/\sigma_j^2 - 1)` the held-out ga
 excess over the sensor noise summed over the outputs (channels of unknown noise in units
 of their unmodified calibration residual, without the 1), ``leftover`` =
 :math:`E_\text{after}/E_\text{before}` and ``leftover_z`` = :math:`E_\text{after}` in
-standard deviations of its noise-only value, :math:`\sqrt{\sum_j 2/n_j}`; the candidate
-explains the gap when ``leftover`` <= ``max_leftover`` (0.2) or ``leftover_z`` <=
-``leftover_z`` (3). This is the open-set test: a candidate that only stands in for an
-effect outside the library leaves a gap the noise cannot account for, and the answer is
-then "unexplained" rather than the stand-in. Held-out runs with no gap of their own
-(:math:`E_\text{before}` within ``NO_GAP_Z`` = 3 standard deviations of zero) cannot show a
-shrink; there a candidate is significant on its evidence if it leaves the held-out runs
-within the noise, and explains the gap by the calibration runs' leftover. The ``noise``
+standard deviations of its noise-only value, :math:`\sqrt{\sum_j 2/n_j}`
+(``leftover_cal`` and ``leftover_z_cal`` are the same on the calibration runs); the
+candidate explains the gap when ``leftover`` is at most its allowed fraction or
+``leftover_z`` <= ``leftover_z`` (3). The allowed fraction is ``max_leftover`` (0.2), or
+the candidate's own :attr:`~ssme_detect.gap.effects.Effect.tolerance` where it has a
+smaller one: 0.05 for ``sensor-lag``, and 0 for the exact forms (bias, gain, delay),
+which explain the gap only if they leave every run within the noise (``leftover_z`` and
+``leftover_z_cal`` <= 3: the calibration runs' levels may tell a form from its stand-ins
+where the held-out runs' do not). This is the open-set test: a candidate that only
+stands in for an effect outside the library leaves a gap the noise cannot account for,
+and the answer is then "unexplained" rather than the stand-in. Held-out runs with no gap
+of their own (:math:`E_\text{before}` within ``NO_GAP_Z`` = 3 standard deviations of
+zero) cannot show a shrink; there a candidate is significant on its evidence if it
+leaves the held-out runs within the noise, and explains the gap by ``leftover_cal``
+(an exact form by ``leftover_z_cal`` <= 3). The ``noise``
 candidate changes no prediction; its own test (a white residual) stands for this one.
 
 The verdict is the best candidate that explains the gap, ``"unexplained"`` when there is
@@ -113,6 +120,7 @@ class Fit:
     leftover: float = float("nan")
     leftover_z: float = float("nan")
     leftover_cal: float = float("nan")
+    leftover_z_cal: float = float("nan")
     adequate: bool = True
 
     def to_dict(self) -> dict[str, Any]:
@@ -546,7 +554,7 @@ def attribute(
         h_pred = _predict(c, theta, h_u, h_sim, dt, simulate)
         after_all = channel_nrmse(h_real, h_pred)
         ex1, ex1_sd = excess(h_real, h_pred)
-        ex1_cal, _ = excess(real, pred)
+        ex1_cal, ex1_cal_sd = excess(real, pred)
         if c.effect.acts_on == "output":
             before, after = float(before_all[c.index]), float(after_all[c.index])
         else:
@@ -555,17 +563,23 @@ def attribute(
         left, left_z = _ratio(ex1, ex0), ex1 / ex1_sd if ex1_sd > 0 else float("nan")
         left_cal = _ratio(ex1_cal, ex0_cal)
         quiet = bool(np.isfinite(left_z) and left_z <= leftover_z)
+        left_z_cal = ex1_cal / ex1_cal_sd if ex1_cal_sd > 0 else float("nan")
+        quiet_cal = bool(np.isfinite(left_z_cal) and left_z_cal <= leftover_z)
+        allowed = c.effect.allowed_leftover(max_leftover)
         if held_gap:
             passes = ev >= threshold and shrink >= min_shrink
-            adequate = left <= max_leftover or quiet
+            # an exact form must leave every run within the noise (the calibration runs
+            # too: their levels may separate it from its stand-ins where the held-out
+            # runs' do not)
+            adequate = (quiet and quiet_cal) if allowed == 0.0 else (left <= allowed or quiet)
         else:
             passes = ev >= threshold and quiet
-            adequate = left_cal <= max_leftover
+            adequate = quiet_cal if allowed == 0.0 else left_cal <= allowed
         scores[(c.effect.name, c.channel)] = _sample_scores(real, pred, excess.weights)
         thetas[(c.effect.name, c.channel)] = (c, theta)
         fits.append(Fit(c.effect.name, c.channel, {c.effect.parameter: theta}, float(ev),
                         before, after, float(shrink), bool(passes), left, left_z,
-                        left_cal, bool(adequate)))  # fmt: skip
+                        left_cal, left_z_cal, bool(adequate)))  # fmt: skip
     fits.sort(key=lambda f: (not (f.significant and f.adequate), not f.significant, -f.evidence))
     verdict, channel, tied = decide(fits, tie=tie, scores=scores)
     best = fits[0] if fits else None

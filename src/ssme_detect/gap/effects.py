@@ -11,7 +11,7 @@ Sensor (channel :math:`y`):
 
 - ``sensor-lag`` :math:`\tau` [s]: :math:`y'(k) = y'(k-1) + a\,(y(k) - y'(k-1))`,
   :math:`a = 1 - e^{-\Delta t/\tau}`;
-- ``delay`` :math:`d` [s]: :math:`y'(t) = y(t - d)` (linear interpolation);
+- ``delay`` :math:`d` [s]: :math:`y'(t) = y(t - d)` (four-point Lagrange interpolation);
 - ``sensor-bias`` :math:`b` [channel units]: :math:`y' = y + b`;
 - ``sensor-drift`` :math:`r` [units/s]: :math:`y' = y + r\,t`;
 - ``sensor-gain`` :math:`g` [-]: :math:`y' = (1 + g)\,y`;
@@ -42,6 +42,18 @@ Process:
   :math:`s` below the simulated maximum :math:`y_{\max}` over the runs (calibration and
   held-out: the simulator's side, no real data),
   :math:`y' = \min(y, y_{\max} - s)` (a transducer's full scale).
+
+``tolerance`` is the most of the gap a candidate may leave and still explain it, on
+top of what the noise can account for (see :mod:`~ssme_detect.gap.attribution`). Three
+candidates have no shape to get wrong: an offset (``sensor-bias``), a span factor
+(``sensor-gain``) and a dead time (``delay``) are the whole of their family, so a real
+one leaves nothing beyond the noise and their tolerance is 0. ``sensor-lag`` is the
+lowest order of the low-pass transducer responses (line volumes and diaphragms make real
+ones second order or more), which it fits closely on throttle transients: 0.05. The
+others are first-order stand-ins for families of nonlinear or distributed behaviour
+(stick-slip, soft full scales, warm-up drifts, flow maps) and take the diagnosis's
+``max_leftover`` (None). The two values were set on the blind check's tuning seed (see
+docs/gap.md).
 
 ``reference`` names the statistic an effect is defined against (``"mean"`` or ``"max"``
 of the channel over the runs' inputs or simulated outputs), computed once and passed as
@@ -76,8 +88,25 @@ def _lag(x: np.ndarray, tau: float, dt: float, ref: float = 0.0) -> np.ndarray:
 
 
 def _delay(x: np.ndarray, d: float, dt: float, ref: float = 0.0) -> np.ndarray:
+    """A dead time by four-point (cubic Lagrange) interpolation: linear interpolation
+    would also low-pass the record (by half at the Nyquist rate for half a sample), and a
+    dead time keeps every frequency's gain. Linear next to the record's edges, the first
+    sample before its start; a gap (NaN) reaches the four taps around it."""
     y = shift(x[:, None], d / dt)[:, 0]
-    return np.where(np.isfinite(y), y, x[0])
+    s = np.arange(x.shape[0]) - d / dt
+    b = np.floor(s).astype(np.int64)
+    mu = s - b
+    inner = (b >= 1) & (b + 2 <= x.shape[0] - 1)
+    if np.any(inner):
+        bi, m = b[inner], mu[inner]
+        taps = (
+            -m * (m - 1.0) * (m - 2.0) / 6.0,
+            (m + 1.0) * (m - 1.0) * (m - 2.0) / 2.0,
+            -(m + 1.0) * m * (m - 2.0) / 2.0,
+            (m + 1.0) * m * (m - 1.0) / 6.0,
+        )
+        y[inner] = sum(h * x[bi + i] for h, i in zip(taps, (-1, 0, 1, 2), strict=True))
+    return np.where(s < 0, x[0], y)
 
 
 def _play(x: np.ndarray, w: float, dt: float, ref: float = 0.0) -> np.ndarray:
@@ -149,6 +178,9 @@ class Effect:
     min_grid
         The fewest grid points (a deadband's misfit has narrow minima: its staircase
         must fall in phase).
+    tolerance
+        The largest leftover fraction of the gap with which the candidate still explains
+        it (None: the diagnosis's ``max_leftover``; see the module notes).
     """
 
     name: str
@@ -162,22 +194,29 @@ class Effect:
     reference: str | None = None
     log_grid: bool = False
     min_grid: int = 0
+    tolerance: float | None = None
+
+    def allowed_leftover(self, max_leftover: float) -> float:
+        """The leftover fraction this candidate may leave: its ``tolerance``, at most
+        ``max_leftover``."""
+        return max_leftover if self.tolerance is None else min(self.tolerance, max_leftover)
 
 
 EFFECTS: dict[str, Effect] = {
     e.name: e
     for e in (
         Effect("sensor-lag", "sensor", "output", "tau", "s", 0.0,
-               lambda s, dt: (0.0, 50 * dt), _lag),
+               lambda s, dt: (0.0, 50 * dt), _lag, tolerance=0.05),
         Effect("delay", "sensor", "output", "delay", "s", 0.0,
-               lambda s, dt: (0.0, 25 * dt), _delay),
+               lambda s, dt: (0.0, 25 * dt), _delay, tolerance=0.0),
         Effect("sensor-bias", "sensor", "output", "bias", "channel units", 0.0,
-               lambda s, dt: (-5 * s, 5 * s), lambda x, b, dt, ref: x + b),
+               lambda s, dt: (-5 * s, 5 * s), lambda x, b, dt, ref: x + b, tolerance=0.0),
         Effect("sensor-drift", "sensor", "output", "rate", "channel units/s", 0.0,
                lambda s, dt: (-s, s),
                lambda x, r, dt, ref: x + r * dt * np.arange(x.shape[0])),
         Effect("sensor-gain", "sensor", "output", "gain", "-", 0.0,
-               lambda s, dt: (-0.1, 0.1), lambda x, g, dt, ref: (1.0 + g) * x),
+               lambda s, dt: (-0.1, 0.1), lambda x, g, dt, ref: (1.0 + g) * x,
+               tolerance=0.0),
         Effect("noise", "sensor", "output", "sigma", "channel units", 0.0,
                lambda s, dt: (0.0, 5 * s), None),
         Effect("actuator-lag", "actuator", "input", "tau", "s", 0.0,
