@@ -158,6 +158,29 @@ def test_score_counts_ambiguous_only_when_the_truth_is_tied() -> None:
     json.dumps(s)  # plain JSON types
 
 
+def test_score_counts_the_stand_ins_no_leftover_test_refuses() -> None:
+    def fit(effect: str, z: float, z_cal: float | None) -> dict[str, object]:
+        return {"effect": effect, "channel": "mr", "evidence": 100.0, "significant": True,
+                "adequate": True, "leftover_z": z, "leftover_z_cal": z_cal}  # fmt: skip
+
+    def with_stand_in(z: float, z_cal: float | None) -> dict[str, object]:
+        t = _trial("sensor-gain", "mr", "sensor-gain", "mr", withheld="sensor-bias")
+        t["withheld_channel"] = "mr"
+        t["ranking"] = [fit("sensor-gain", 0.0, 0.0), fit("sensor-bias", z, z_cal)]
+        return t
+
+    trials = [
+        with_stand_in(1.0, 2.0),  # within the noise on every run: inseparable
+        with_stand_in(1.0, 7.0),  # the calibration runs could tell (a stricter rule may)
+        with_stand_in(1.0, None),
+        _trial("delay", "mr", "delay", "mr"),  # "unexplained" when withheld
+    ]
+    s = score(trials)
+    assert s["withheld_inseparable"] == 1
+    assert s["withheld_unexplained_ceiling"] == 0.75
+    assert s["withheld_unexplained_rate"] == 0.25
+
+
 def test_vuong_z_tells_a_better_fit_and_ties_equal_ones() -> None:
     from ssme_detect.gap.attribution import vuong_z
 

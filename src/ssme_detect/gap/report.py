@@ -178,6 +178,9 @@ def trials_markdown(doc: dict[str, Any]) -> str:
         f"(all trials: {pct(doc['top1_accuracy_all'])})",
         f"- leave-one-effect-out answered 'unexplained': {pct(doc['withheld_unexplained_rate'])}"
         f" (all trials: {pct(doc['withheld_unexplained_rate_all'])})",
+        f"- leave-one-effect-out stand-ins that leave every run within the noise (no leftover "
+        f"test refuses them): {doc['withheld_inseparable']} of {doc['n_detectable']}, so at most "
+        f"{pct(doc['withheld_unexplained_ceiling'])} can be 'unexplained'",
         f"- 'ambiguous' answers: {amb['n']}, the truth among the tied in {amb['truth_tied']}",
         f"- median held-out shrink ratio: {_f(doc['median_shrink_ratio'], '{:.2f}')}",
         f"- median magnitude error of correct answers: {pct(doc['magnitude_rel_error_median'])}",

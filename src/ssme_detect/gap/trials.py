@@ -35,7 +35,10 @@ threshold :data:`DETECTABLE_SNR`, and by SNR band; the confusion matrix (true ef
 answer); the magnitude error of correct answers against the hidden effect's first-order
 equivalent (:func:`~ssme_detect.gap.hidden.equivalent`); the held-out shrink ratio of
 every trial (1 where the answer adds nothing); and the rate of ``"unexplained"`` in the
-leave-one-effect-out answers.
+leave-one-effect-out answers, with the number of those whose stand-in leaves every run
+within 3 noise standard deviations (``withheld_inseparable``): no leftover test refuses
+such a stand-in, so one minus their share is the most the rate can reach on those data
+(``withheld_unexplained_ceiling``).
 """
 
 from __future__ import annotations
@@ -296,6 +299,33 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
     }
 
 
+def _stand_in(t: dict[str, Any]) -> dict[str, Any] | None:
+    """The fit that answered a trial's leave-one-effect-out decision (the best tied one
+    for "ambiguous"; None for "unexplained")."""
+    if t["withheld_verdict"] == "unexplained":
+        return None
+    rest = [
+        f
+        for f in t.get("ranking", ())
+        if f["effect"] != t["truth"]["effect"] and f["significant"] and f["adequate"]
+    ]
+    if t["withheld_verdict"] == "ambiguous":
+        return max(rest, key=lambda f: f["evidence"]) if rest else None
+    key = (t["withheld_verdict"], t.get("withheld_channel"))
+    return next((f for f in rest if (f["effect"], f["channel"]) == key), None)
+
+
+def _inseparable(t: dict[str, Any], z: float = 3.0) -> bool:
+    """Whether the leave-one-effect-out stand-in leaves the held-out and the calibration
+    runs within ``z`` noise standard deviations: no leftover test at ``z`` refuses it."""
+    f = _stand_in(t)
+
+    def within(v: Any) -> bool:
+        return v is not None and math.isfinite(v) and v <= z
+
+    return f is not None and within(f.get("leftover_z")) and within(f.get("leftover_z_cal"))
+
+
 def score(
     trials: Sequence[dict[str, Any]], detectable_snr: float = DETECTABLE_SNR
 ) -> dict[str, Any]:
@@ -322,6 +352,8 @@ def score(
     def unexplained(t: dict[str, Any]) -> bool:
         return bool(t["withheld_verdict"] == "unexplained")
 
+    inseparable = [t for t in above if _inseparable(t)]
+
     bands = [(0.0, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, 5.0), (5.0, math.inf)]
     by_band = {}
     for lo, hi in bands:
@@ -347,6 +379,8 @@ def score(
         "withheld_unexplained_rate_all": rate(trials, unexplained),
         "ambiguous": {"n": len(amb), "truth_tied": sum(bool(t["correct"]) for t in amb)},
         "magnitude_rel_error_median": float(np.median(mag)) if mag else None,
+        "withheld_inseparable": len(inseparable),
+        "withheld_unexplained_ceiling": (1.0 - len(inseparable) / len(above)) if above else None,
         "by_snr": by_band,
         "shrink_ratios": shrink,
     }
