@@ -52,7 +52,7 @@ lowest order of the low-pass transducer responses (line volumes and diaphragms m
 ones second order or more), which it fits closely on throttle transients: 0.05. The
 others are first-order stand-ins for families of nonlinear or distributed behaviour
 (stick-slip, soft full scales, warm-up drifts, flow maps) and take the diagnosis's
-``max_leftover`` (None). The two values were set on the blind check's tuning seed (see
+``max_leftover`` (None). The lag's 0.05 was set on the blind check's tuning seed (see
 docs/gap.md).
 
 ``reference`` names the statistic an effect is defined against (``"mean"`` or ``"max"``
