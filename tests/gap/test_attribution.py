@@ -251,4 +251,45 @@ def test_the_delay_candidate_keeps_the_gain() -> None:
     y = effect("delay").apply(np.sin(w * t), DT / 2, DT, 0.0)
     err = np.abs(y - np.sin(w * (t - DT / 2)))[2:-2]
     assert err.max() <= 0.5625 / 24 * (w * DT) ** 4 * 1.01
-    assert effect("delay").apply(np.sin(w * t), 0.1, DT, 0.0)[0] == 0.0  # before the start
+    # before the record's start: its first sample; a gap reaches the taps around it
+    x = np.cos(w * t)
+    x[100] = np.nan
+    out = effect("delay").apply(x, 0.1, DT, 0.0)
+    np.testing.assert_array_equal(out[:3], x[0])  # 0.1 s = 2.5 samples: k - 2.5 < 0
+    assert np.isnan(out[101:105]).all()  # sample 100 is a tap of k = 101-104
+    assert np.isfinite(out[:101]).all()
+    assert np.isfinite(out[105:]).all()
+
+
+@pytest.mark.parametrize("known", [(), ("pc_psia",)])
+def test_an_exact_form_is_judged_when_the_noise_is_not_given(runs, known: tuple[str, ...]) -> None:  # type: ignore[no-untyped-def]
+    # a channel whose noise is not given has it estimated from the residual's
+    # differences, so a leftover is still in noise units and a clean bias explains
+    u, y = runs
+    real = _noisy(y, 12)
+    real[..., 0] += 5 * SIGMA[0]
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False)
+    noise = {OUTPUTS.index(c): float(SIGMA[OUTPUTS.index(c)] ** 2) for c in known}
+    att = attribute(*_split(real, u, y), cands, DT, noise_var=noise or None)
+    assert (att.verdict, att.verdict_channel) == ("sensor-bias", "pc_psia")
+    bias = next(f for f in att.ranking if (f.effect, f.channel) == ("sensor-bias", "pc_psia"))
+    assert bias.adequate
+    assert abs(bias.leftover_z) <= 3.0
+    assert bias.leftover < 0.2
+
+
+def test_a_pair_does_not_bring_back_a_refused_exact_form(runs) -> None:  # type: ignore[no-untyped-def]
+    # a 4 % Pc span error and an MR bias, the gain withheld: the Pc bias is refused alone
+    # and must not come back as the first of a pair that leaves Pc far above the noise
+    u, y = runs
+    hidden = y.copy()
+    hidden[..., 0] *= 1.04
+    hidden[..., 1] += 0.05
+    real = _noisy(hidden, 13)
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False, exclude=["sensor-gain"])
+    noise = {j: float(s * s) for j, s in enumerate(SIGMA)}
+    att = attribute(*_split(real, u, y), cands, DT, noise_var=noise)
+    assert (att.verdict, att.verdict_channel) != ("sensor-bias", "pc_psia")
+    if att.pair is not None and att.verdict != "unexplained":
+        assert att.pair["leftover_z"] <= 3.0
+        assert att.pair["leftover_z_cal"] <= 3.0

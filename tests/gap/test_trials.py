@@ -171,7 +171,7 @@ def test_score_counts_the_stand_ins_no_leftover_test_refuses() -> None:
 
     trials = [
         with_stand_in(1.0, 2.0),  # within the noise on every run: inseparable
-        with_stand_in(1.0, 7.0),  # the calibration runs could tell (a stricter rule may)
+        with_stand_in(1.0, 7.0),  # the calibration runs tell it apart
         with_stand_in(1.0, None),
         _trial("delay", "mr", "delay", "mr"),  # "unexplained" when withheld
     ]

@@ -26,18 +26,22 @@ the scale of Kass & Raftery 1995) and its held-out shrink ratio exceeds ``min_sh
 
 A significant candidate *explains* the gap (``adequate``) when what it leaves of it is
 small. With :math:`E = \sum_j (\overline{e_j^2}/\sigma_j^2 - 1)` the held-out gap's
-excess over the sensor noise summed over the outputs (channels of unknown noise in units
-of their unmodified calibration residual, without the 1), ``leftover`` =
+excess over the sensor noise summed over the outputs (a channel whose noise is not given
+has :math:`\sigma_j^2` estimated as half the mean square first difference of its
+unmodified calibration residual: white noise doubles under differencing, a smooth gap
+adds little), ``leftover`` =
 :math:`E_\text{after}/E_\text{before}` and ``leftover_z`` = :math:`E_\text{after}` in
 standard deviations of its noise-only value, :math:`\sqrt{\sum_j 2/n_j}`
 (``leftover_cal`` and ``leftover_z_cal`` are the same on the calibration runs); the
-candidate explains the gap when ``leftover`` is at most its allowed fraction or
-``leftover_z`` <= ``leftover_z`` (3). The allowed fraction is ``max_leftover`` (0.2), or
-the candidate's own :attr:`~ssme_detect.gap.effects.Effect.tolerance` where it has a
-smaller one: 0.05 for ``sensor-lag``, and 0 for the exact forms (bias, gain, delay),
-which explain the gap only if they leave every run within the noise (``leftover_z`` and
-``leftover_z_cal`` <= 3: the calibration runs' levels may tell a form from its stand-ins
-where the held-out runs' do not). This is the open-set test: a candidate that only
+candidate explains the gap when ``leftover`` is at most its allowed fraction or its
+``leftover_z`` is at most the setting of that name (3). The allowed fraction is
+``max_leftover`` (0.2), or the candidate's own
+:attr:`~ssme_detect.gap.effects.Effect.tolerance` where it has a smaller one: 0.05 for
+``sensor-lag``, and 0 for the exact forms (bias, gain, delay), which explain the gap
+only if they leave every run within the noise (``leftover_z`` and ``leftover_z_cal`` <=
+3: the calibration runs' levels may tell a form from its stand-ins where the held-out
+runs' do not; where a channel has no noise level, z is NaN and an exact form is judged
+by ``max_leftover``). This is the open-set test: a candidate that only
 stands in for an effect outside the library leaves a gap the noise cannot account for,
 and the answer is then "unexplained" rather than the stand-in. Held-out runs with no gap
 of their own (:math:`E_\text{before}` within ``NO_GAP_Z`` = 3 standard deviations of
@@ -60,7 +64,9 @@ parameter, every other candidate is fitted on top of it; the best pair is report
 (``pair``) when its evidence beats the single effect's by ``threshold`` more (the second
 parameter must earn its :math:`\ln n`) and it shrinks the held-out gap by ``min_shrink``
 more. When no single candidate explains the gap but the pair does (its own leftover
-small, as above), the verdict is the pair's first effect and ``pair`` names both.
+small, as above, at the smaller of its two effects' allowed fractions, so that an exact
+form refused alone does not come back in a pair), the verdict is the pair's first effect
+and ``pair`` names both.
 """
 
 from __future__ import annotations
@@ -287,8 +293,8 @@ def _rss(real: np.ndarray, pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class _Excess:
     """The gap's excess over the sensor noise, summed over the outputs: channel
-    :math:`j`'s mean square residual in units of its noise variance, less 1 (channels
-    of unknown noise in units of the unmodified calibration residual's, less 0)."""
+    :math:`j`'s mean square residual in units of its noise variance, less 1 (a channel
+    without one counts for nothing: weight and floor 0)."""
 
     weights: np.ndarray
     floor: np.ndarray
@@ -301,6 +307,53 @@ class _Excess:
         excess = float(np.sum((self.weights * mse - self.floor)[use]))
         sd = float(np.sqrt(np.sum((2.0 * self.floor / np.maximum(n, 1))[use])))
         return excess, sd
+
+    def z(self, real: np.ndarray, pred: np.ndarray, channel: int | None = None) -> float:
+        """The excess in standard deviations of its noise-only value, over the channels
+        with a noise level; NaN when there is none, or ``channel`` (the output a sensor
+        effect acts on) has none."""
+        if channel is not None and self.floor[channel] == 0:
+            return float("nan")
+        rss, n = _rss(real, pred)
+        use = (n > 0) & (self.floor > 0)
+        if not np.any(use):
+            return float("nan")
+        mse = rss[use] / n[use]
+        excess = float(np.sum(self.weights[use] * mse - 1.0))
+        return excess / float(np.sqrt(np.sum(2.0 / n[use])))
+
+
+def _difference_variance(e: np.ndarray) -> np.ndarray:
+    """Each channel's noise variance estimated as half the mean square first difference
+    of ``e`` ``(R, N, p)`` (NaN-aware; 0 where there is none)."""
+    d = np.diff(e, axis=1)
+    ok = np.isfinite(d)
+    n = ok.sum(axis=(0, 1))
+    ss = np.where(ok, d, 0.0) ** 2
+    return np.where(n > 0, ss.sum(axis=(0, 1)) / (2.0 * np.maximum(n, 1)), 0.0)
+
+
+def _explains(
+    allowed: float,
+    left: tuple[float, float],
+    left_cal: tuple[float, float],
+    held_gap: bool,
+    max_leftover: float,
+    z_max: float,
+) -> bool:
+    """Whether a fit leaving ``left`` = (fraction, z) of the held-out gap and ``left_cal``
+    of the calibration runs' explains the gap, for an ``allowed`` fraction (see the module
+    notes): 0, an exact form, must leave the runs within the noise; where the noise is
+    unknown (z NaN) it is judged by ``max_leftover`` like the others."""
+
+    def quiet(z: float) -> bool:
+        return bool(np.isfinite(z) and z <= z_max)
+
+    if allowed == 0.0:
+        if np.isfinite(left[1]) and np.isfinite(left_cal[1]):
+            return (quiet(left[1]) and quiet(left_cal[1])) if held_gap else quiet(left_cal[1])
+        allowed = max_leftover
+    return (left[0] <= allowed or quiet(left[1])) if held_gap else left_cal[0] <= allowed
 
 
 def _bic(rss: np.ndarray, n: np.ndarray, k: int) -> float:
@@ -407,11 +460,11 @@ def _pair(
             "heldout_nrmse_single": single,
             "heldout_nrmse_pair": after,
         }
-        ex, ex_sd = excess(h_real, h_pred)
-        out["leftover"] = _ratio(ex, ex0)
-        out["leftover_z"] = ex / ex_sd if ex_sd > 0 else float("nan")
-        out["leftover_cal"] = _ratio(excess(real, _predict(c2, t2, u, y_sim, dt, simulate,
-                                                           [(c1, t1)]))[0], ex0_cal)  # fmt: skip
+        pred = _predict(c2, t2, u, y_sim, dt, simulate, [(c1, t1)])
+        out["leftover"] = _ratio(excess(h_real, h_pred)[0], ex0)
+        out["leftover_z"] = excess.z(h_real, h_pred)
+        out["leftover_cal"] = _ratio(excess(real, pred)[0], ex0_cal)
+        out["leftover_z_cal"] = excess.z(real, pred)
         second = (c2, t2)
     return None if out is None or second is None else (out, second)
 
@@ -514,13 +567,12 @@ def attribute(
     weights = np.where(n0 > 0, n0 / np.maximum(rss0, 1e-300), 0.0)
     bic0 = _bic(rss0, n0, 0)
     before_all = channel_nrmse(h_real, h_sim)
-    known = np.array([(noise_var or {}).get(j) for j in range(real.shape[2])], dtype=object)
-    has = np.array([v is not None for v in known])
-    excess = _Excess(
-        np.where(has, 1.0 / np.array([v if v is not None else 1.0 for v in known], float),
-                 weights),
-        has.astype(float),
-    )  # fmt: skip
+    # the sensor noise: as given, else estimated from the unmodified residual's
+    # differences (white noise has var(diff) = 2 sigma^2; a smooth gap adds little)
+    rough = _difference_variance(real - y_sim)
+    var = np.array([(noise_var or {}).get(j, rough[j]) for j in range(real.shape[2])], float)
+    excess = _Excess(np.where(var > 0, 1.0 / np.where(var > 0, var, 1.0), 0.0),
+                     (var > 0).astype(float))  # fmt: skip
     ex0, ex0_sd = excess(h_real, h_sim)
     # held-out runs whose gap is within the noise cannot show a shrink: there a
     # candidate must only leave them consistent with the noise
@@ -553,28 +605,21 @@ def attribute(
         ev = bic0 - _bic(rss1, n1, 1)
         h_pred = _predict(c, theta, h_u, h_sim, dt, simulate)
         after_all = channel_nrmse(h_real, h_pred)
-        ex1, ex1_sd = excess(h_real, h_pred)
-        ex1_cal, ex1_cal_sd = excess(real, pred)
+        ex1, _ = excess(h_real, h_pred)
+        ex1_cal, _ = excess(real, pred)
+        on = c.index if c.effect.acts_on == "output" else None
+        left_z, left_z_cal = excess.z(h_real, h_pred, on), excess.z(real, pred, on)
         if c.effect.acts_on == "output":
             before, after = float(before_all[c.index]), float(after_all[c.index])
         else:
             before, after = float(np.nanmean(before_all)), float(np.nanmean(after_all))
         shrink = before / after if after > 0 else np.inf
-        left, left_z = _ratio(ex1, ex0), ex1 / ex1_sd if ex1_sd > 0 else float("nan")
-        left_cal = _ratio(ex1_cal, ex0_cal)
+        left, left_cal = _ratio(ex1, ex0), _ratio(ex1_cal, ex0_cal)
         quiet = bool(np.isfinite(left_z) and left_z <= leftover_z)
-        left_z_cal = ex1_cal / ex1_cal_sd if ex1_cal_sd > 0 else float("nan")
-        quiet_cal = bool(np.isfinite(left_z_cal) and left_z_cal <= leftover_z)
+        passes = ev >= threshold and (shrink >= min_shrink if held_gap else quiet)
         allowed = c.effect.allowed_leftover(max_leftover)
-        if held_gap:
-            passes = ev >= threshold and shrink >= min_shrink
-            # an exact form must leave every run within the noise (the calibration runs
-            # too: their levels may separate it from its stand-ins where the held-out
-            # runs' do not)
-            adequate = (quiet and quiet_cal) if allowed == 0.0 else (left <= allowed or quiet)
-        else:
-            passes = ev >= threshold and quiet
-            adequate = quiet_cal if allowed == 0.0 else left_cal <= allowed
+        adequate = _explains(allowed, (left, left_z), (left_cal, left_z_cal), held_gap,
+                             max_leftover, leftover_z)  # fmt: skip
         scores[(c.effect.name, c.channel)] = _sample_scores(real, pred, excess.weights)
         thetas[(c.effect.name, c.channel)] = (c, theta)
         fits.append(Fit(c.effect.name, c.channel, {c.effect.parameter: theta}, float(ev),
@@ -596,12 +641,13 @@ def attribute(
         fix = (*fix, found[1])  # the pair explains more: the correction has both
     if verdict == "unexplained":
         # no single effect explains the gap: a pair may, if its leftover is small (as for
-        # single candidates: the calibration runs' where the held-out runs show no gap)
-        ok = found is not None and (
-            (found[0]["leftover"] <= max_leftover or found[0]["leftover_z"] <= leftover_z)
-            if held_gap
-            else found[0]["leftover_cal"] <= max_leftover
-        )
+        # single candidates, at the stricter of its two effects' allowed fractions)
+        ok = found is not None and c1 is not None and _explains(
+            min(c.effect.allowed_leftover(max_leftover) for c in (c1, found[1][0])),
+            (found[0]["leftover"], found[0]["leftover_z"]),
+            (found[0]["leftover_cal"], found[0]["leftover_z_cal"]),
+            held_gap, max_leftover, leftover_z,
+        )  # fmt: skip
         if not ok or best is None:
             return Attribution(fits, verdict, None, tied, list(untested), pair, (), scores, tie)
         return Attribution(fits, best.effect, best.channel, [], list(untested), pair, fix,

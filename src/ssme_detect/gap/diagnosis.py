@@ -125,8 +125,10 @@ def diagnose_gap(
         Grid points of each candidate's parameter search before the Brent refinement.
     max_leftover, leftover_z
         When a candidate explains the gap: it leaves at most this share of the held-out
-        gap's excess over the noise, or a leftover within this many noise standard
-        deviations (:mod:`~ssme_detect.gap.attribution`).
+        gap's excess over the noise (or its own smaller tolerance: 0.05 for
+        ``sensor-lag``, none for the exact forms ``sensor-bias``, ``sensor-gain`` and
+        ``delay``), or a leftover within this many noise standard deviations (for the
+        exact forms, on the calibration runs too; :mod:`~ssme_detect.gap.attribution`).
     """
     if (sim is None) == (simulator is None):
         raise ConfigError("give exactly one of sim (paired runs) or simulator (a model to re-run)")

@@ -88,10 +88,11 @@ def _lag(x: np.ndarray, tau: float, dt: float, ref: float = 0.0) -> np.ndarray:
 
 
 def _delay(x: np.ndarray, d: float, dt: float, ref: float = 0.0) -> np.ndarray:
-    """A dead time by four-point (cubic Lagrange) interpolation: linear interpolation
-    would also low-pass the record (by half at the Nyquist rate for half a sample), and a
-    dead time keeps every frequency's gain. Linear next to the record's edges, the first
-    sample before its start; a gap (NaN) reaches the four taps around it."""
+    """A dead time by four-point (cubic Lagrange) interpolation, which keeps the gain of
+    the record's band where linear interpolation rolls it off (half a sample's delay of a
+    2 Hz signal sampled at 25 Hz: 3 % off by linear interpolation, 0.15 % by four taps).
+    Linear next to the record's edges, the first sample before its start; a gap (NaN)
+    reaches the four taps around it."""
     y = shift(x[:, None], d / dt)[:, 0]
     s = np.arange(x.shape[0]) - d / dt
     b = np.floor(s).astype(np.int64)

@@ -36,8 +36,9 @@ answer); the magnitude error of correct answers against the hidden effect's firs
 equivalent (:func:`~ssme_detect.gap.hidden.equivalent`); the held-out shrink ratio of
 every trial (1 where the answer adds nothing); and the rate of ``"unexplained"`` in the
 leave-one-effect-out answers, with the number of those whose stand-in leaves every run
-within 3 noise standard deviations (``withheld_inseparable``): no leftover test refuses
-such a stand-in, so one minus their share is the most the rate can reach on those data
+within 3 noise standard deviations (``withheld_inseparable``): no leftover test at the
+diagnosis's default ``leftover_z`` (3) refuses such a stand-in, so one minus their share
+is the most the rate can reach on those data with that setting
 (``withheld_unexplained_ceiling``).
 """
 
