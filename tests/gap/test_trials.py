@@ -265,6 +265,9 @@ def test_bad_input_gets_clear_errors() -> None:
     assert type(HiddenEffect("turbine-efficiency", "engine", np.float64(0.01)).theta) is float
     with pytest.raises(ConfigError, match="faults must be engine faults"):
         EngineSimulator(DT, OUTPUTS, INPUTS, faults=("sensor-bias:mr:0.1",))
+    with pytest.raises(ConfigError, match="faults must be engine faults"):
+        hidden_outputs(np.zeros((1, 10, 2)), OUTPUTS, DT, None, [1.0] * 4,
+                       faults=("sensor-bias:mr:0.1",))  # fmt: skip
     for call in (lambda: gap_trials(1, -1), lambda: run_trial(0, -2),
                  lambda: downstream_study(HiddenEffect("delay", "mr", 0.1), seed=-1)):  # fmt: skip
         with pytest.raises(ConfigError, match="must be an integer >= 0"):

@@ -308,19 +308,16 @@ class _Excess:
         sd = float(np.sqrt(np.sum((2.0 * self.floor / np.maximum(n, 1))[use])))
         return excess, sd
 
-    def z(self, real: np.ndarray, pred: np.ndarray, channel: int | None = None) -> float:
-        """The excess in standard deviations of its noise-only value, over the channels
-        with a noise level; NaN when there is none, or ``channel`` (the output a sensor
-        effect acts on) has none."""
-        if channel is not None and self.floor[channel] == 0:
-            return float("nan")
-        rss, n = _rss(real, pred)
-        use = (n > 0) & (self.floor > 0)
-        if not np.any(use):
-            return float("nan")
-        mse = rss[use] / n[use]
-        excess = float(np.sum(self.weights[use] * mse - 1.0))
-        return excess / float(np.sqrt(np.sum(2.0 / n[use])))
+    def leftover(
+        self, real: np.ndarray, pred: np.ndarray, channel: int | None = None
+    ) -> tuple[float, float]:
+        """The excess, and it in standard deviations of its noise-only value (a channel
+        without a noise level counts for nothing in either); the latter NaN when no
+        channel has one, or ``channel`` (the output a sensor effect acts on) has none."""
+        ex, sd = self(real, pred)
+        if sd <= 0 or (channel is not None and self.floor[channel] == 0):
+            return ex, float("nan")
+        return ex, ex / sd
 
 
 def _difference_variance(e: np.ndarray) -> np.ndarray:
@@ -461,10 +458,9 @@ def _pair(
             "heldout_nrmse_pair": after,
         }
         pred = _predict(c2, t2, u, y_sim, dt, simulate, [(c1, t1)])
-        out["leftover"] = _ratio(excess(h_real, h_pred)[0], ex0)
-        out["leftover_z"] = excess.z(h_real, h_pred)
-        out["leftover_cal"] = _ratio(excess(real, pred)[0], ex0_cal)
-        out["leftover_z_cal"] = excess.z(real, pred)
+        ex, out["leftover_z"] = excess.leftover(h_real, h_pred)
+        ex_cal, out["leftover_z_cal"] = excess.leftover(real, pred)
+        out["leftover"], out["leftover_cal"] = _ratio(ex, ex0), _ratio(ex_cal, ex0_cal)
         second = (c2, t2)
     return None if out is None or second is None else (out, second)
 
@@ -605,10 +601,9 @@ def attribute(
         ev = bic0 - _bic(rss1, n1, 1)
         h_pred = _predict(c, theta, h_u, h_sim, dt, simulate)
         after_all = channel_nrmse(h_real, h_pred)
-        ex1, _ = excess(h_real, h_pred)
-        ex1_cal, _ = excess(real, pred)
         on = c.index if c.effect.acts_on == "output" else None
-        left_z, left_z_cal = excess.z(h_real, h_pred, on), excess.z(real, pred, on)
+        ex1, left_z = excess.leftover(h_real, h_pred, on)
+        ex1_cal, left_z_cal = excess.leftover(real, pred, on)
         if c.effect.acts_on == "output":
             before, after = float(before_all[c.index]), float(after_all[c.index])
         else:

@@ -187,17 +187,14 @@ def _fine_run(
     from dataclasses import replace
 
     from ..engine.faults import parse_faults
+    from .simulators import engine_faults
 
-    sensor = [f.spec for f in parse_faults(list(extra)) if f.is_sensor]
-    if sensor:
-        raise ConfigError(
-            f"faults must be engine faults (the outputs are noise-free); got {sensor}"
-        )
+    parsed = engine_faults(extra)
     model, faults = _engine_and_faults(h)
     # an effect made by an engine fault acts from PREROLL_S before the record, so the
     # record starts in the degraded engine's steady state, as a real one's would
     pre = round(PREROLL_S / dtf) if faults else 0
-    shifted = [replace(f, onset_s=f.onset_s + pre * dtf) for f in parse_faults(list(extra))]
+    shifted = [replace(f, onset_s=f.onset_s + pre * dtf) for f in parsed]
     every = [*parse_faults(list(faults)), *shifted]
     uf = np.concatenate([np.repeat(uf[:, :1], pre, axis=1), uf], axis=1)
     t = np.arange(uf.shape[1]) * dtf

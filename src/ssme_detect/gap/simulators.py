@@ -28,10 +28,12 @@ from .intake import RealRuns
 
 if TYPE_CHECKING:
     from ..engine import EngineModel
+    from ..engine.faults import Fault
 
 __all__ = [
     "EngineSimulator",
     "Simulator",
+    "engine_faults",
     "engine_simulator",
     "linked_simulator",
     "model_simulator",
@@ -62,6 +64,20 @@ def off_design_engine(
     )
 
 
+def engine_faults(specs: Sequence[str]) -> tuple[Fault, ...]:
+    """``specs`` parsed, refusing sensor faults: the simulated outputs here are
+    noise-free, and a sensor fault belongs to the real side."""
+    from ..engine.faults import parse_faults
+
+    parsed = parse_faults(list(specs))
+    sensor = [f.spec for f in parsed if f.is_sensor]
+    if sensor:
+        raise ConfigError(
+            f"faults must be engine faults (the outputs are noise-free); got {sensor}"
+        )
+    return parsed
+
+
 class EngineSimulator:
     """The engine model, open loop on the commands (see the module notes), with engine
     ``faults`` if given (e.g. a stuck valve, to simulate training data); process effects
@@ -77,7 +93,6 @@ class EngineSimulator:
         inlet_offset_psia: float = 0.0,
         faults: Sequence[str] = (),
     ) -> None:
-        from ..engine.faults import parse_faults
         from ..engine.simulate import COLUMNS
 
         if tuple(inputs) != ("opov_cmd_deg", "fpov_cmd_deg"):
@@ -90,13 +105,7 @@ class EngineSimulator:
         self.dt, self.outputs, self.inputs = dt, tuple(outputs), tuple(inputs)
         self._idx = [COLUMNS.index(c) for c in outputs]
         self.loss, self.offset = float(hpft_efficiency_loss), float(inlet_offset_psia)
-        parsed = parse_faults(list(faults))
-        sensor = [f.spec for f in parsed if f.is_sensor]
-        if sensor:
-            raise ConfigError(
-                f"faults must be engine faults (the outputs are noise-free); got {sensor}"
-            )
-        self.faults = tuple(f.spec for f in parsed)
+        self.faults = tuple(f.spec for f in engine_faults(faults))
         self._model = (
             off_design_engine(hpft_efficiency_loss=self.loss, inlet_offset_psia=self.offset)
             if self.loss or self.offset

@@ -166,11 +166,9 @@ def _calibrate(
     make: Callable[[HiddenEffect], np.ndarray],
     y0: np.ndarray,
     sigma: np.ndarray,
-    top: float | None = None,
 ) -> tuple[HiddenEffect, float]:
-    """The hidden effect whose SNR is ``target`` (or the nearest its limits allow);
-    ``top`` is the level a hidden full scale is set below (by default the runs'
-    maximum of the channel)."""
+    """The hidden effect whose SNR is ``target`` (or the nearest its limits allow); a
+    hidden full scale is set below the runs' simulated maximum of the channel."""
     if name == "noise":
         j = OUTPUTS.index(channel)
         return HiddenEffect(name, channel, target * float(sigma[j])), target
@@ -183,7 +181,7 @@ def _calibrate(
     lo, hi = LIMITS[name]
     j = OUTPUTS.index(channel) if channel in OUTPUTS else 0
     scale = float(np.std(y0[..., j])) if name == "saturation" else 1.0
-    top = float(np.max(y0[..., j])) if top is None else top
+    top = float(np.max(y0[..., j]))
 
     def hidden(m: float) -> HiddenEffect:
         if name == "saturation":
