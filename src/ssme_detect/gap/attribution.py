@@ -4,7 +4,9 @@ For a candidate (an effect of :mod:`~ssme_detect.gap.effects` on one channel) th
 parameter :math:`\hat\theta` minimises the residual sum of squares over the calibration
 runs, each output channel weighted by the inverse variance of its unmodified residual
 (a grid over the effect's bounds, then a bounded Brent refinement around the best
-point). With :math:`n_j` valid samples and :math:`\mathrm{RSS}_j` on channel :math:`j`,
+point; a deadband, whose misfit is piecewise constant in its width, has every piece of
+its bounds screened instead, :mod:`~ssme_detect.gap.screen`). With :math:`n_j` valid
+samples and :math:`\mathrm{RSS}_j` on channel :math:`j`,
 
 .. math::
     \mathrm{BIC} = \sum_j n_j \ln(\mathrm{RSS}_j / n_j) + k \ln n, \qquad
@@ -81,6 +83,7 @@ from scipy.optimize import minimize_scalar
 from ..errors import ConfigError
 from .effects import EFFECTS, Effect
 from .intake import hold_gaps
+from .screen import CONFIRM, screen_pieces
 from .where import channel_nrmse
 
 #: A held-out gap within this many noise standard deviations of zero is no gap.
@@ -216,6 +219,16 @@ def _apply(e: Effect, x: np.ndarray, theta: float, dt: float, ref: float = 0.0) 
     return out
 
 
+def _inputs(steps: Sequence[tuple[Candidate, float]], u: np.ndarray, dt: float) -> np.ndarray:
+    """The inputs ``(R, N, m)`` with the input effects among ``steps`` applied, in order."""
+    uu = u.copy()
+    for k, t in steps:
+        if k.effect.acts_on == "input":
+            for i in range(uu.shape[0]):
+                uu[i, :, k.index] = _apply(k.effect, uu[i, :, k.index], t, dt, k.ref)
+    return uu
+
+
 def _predict(
     c: Candidate,
     theta: float,
@@ -241,11 +254,7 @@ def _predict(
         run = simulate
         for k, t in process:
             run = run.with_effect(k.effect.name, t)  # type: ignore[attr-defined]
-        uu = u.copy()
-        for k, t in inputs:
-            for i in range(uu.shape[0]):
-                uu[i, :, k.index] = _apply(k.effect, uu[i, :, k.index], t, dt, k.ref)
-        out = run(uu)
+        out = run(_inputs(inputs, u, dt))
     else:
         out = y_sim.copy()
     for k, t in steps:
@@ -383,13 +392,31 @@ def _fit_theta(
     lo, hi = c.effect.bounds(_scale(c, u, y_sim), dt)
     n_grid = max(n_grid, c.effect.min_grid)
 
-    def cost(theta: float) -> float:
-        rss, _ = _rss(real, _predict(c, theta, u, y_sim, dt, simulate, fixed))
+    def run(theta: float) -> np.ndarray:
+        return _predict(c, theta, u, y_sim, dt, simulate, fixed)
+
+    def misfit(pred: np.ndarray) -> float:
+        rss, _ = _rss(real, pred)
         return float(np.sum(rss * weights))
 
+    def cost(theta: float) -> float:
+        return misfit(run(theta))
+
     grid = np.geomspace(lo, hi, n_grid) if c.effect.log_grid else np.linspace(lo, hi, n_grid)
-    costs = [cost(float(t)) for t in grid]
+    preds = [run(float(t)) for t in grid]
+    costs = [misfit(p) for p in preds]
     k = int(np.argmin(costs))
+    if c.effect.pieces is not None and c.effect.acts_on == "input" and simulate is not None:
+        # the misfit is piecewise constant: screen every piece, run the best few
+        x = np.stack([hold_gaps(v) for v in _inputs(fixed, u, dt)[..., c.index]])
+        thetas, outs = c.effect.pieces(x, lo, hi)
+        base = run(c.effect.null)
+        one = replace(c, index=0)  # the candidate on x alone
+        steps = np.stack([_inputs([(one, float(t))], x[..., None], dt)[..., 0] for t in grid])
+        best = screen_pieces(thetas, outs - x, real - base, weights, steps - x,
+                             np.stack(preds) - base, dt, CONFIRM)  # fmt: skip
+        tried = [(costs[k], float(grid[k])), *((cost(float(t)), float(t)) for t in best)]
+        return min(tried)[1]
     a, b = grid[max(k - 1, 0)], grid[min(k + 1, n_grid - 1)]
     if b <= a:
         return float(grid[k])

@@ -132,6 +132,47 @@ def _deadband(x: np.ndarray, w: float, dt: float, ref: float = 0.0) -> np.ndarra
     return out
 
 
+def _deadband_pieces(
+    x: np.ndarray, lo: float, hi: float, limit: int = 8192
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Every distinct output of the deadband on the runs ``x`` ``(R, N)`` as its width
+    sweeps ``[lo, hi)``: one width each (the middle of its interval) and the outputs
+    ``(M, R, N)``.
+
+    A run's staircase depends on :math:`w` only through the comparisons
+    :math:`|x_k - u'_{k-1}| \le w`, so it is the same for every :math:`w` in
+    :math:`[\max_{\text{held}} |x_k - u'_{k-1}|, \min_{\text{moved}} |x_k - u'_{k-1}|)`;
+    the runs' intervals intersect, and the next piece starts where this one ends. At most
+    ``limit`` pieces (the widest widths are then not reached)."""
+    rows = [[float(v) for v in xi] for xi in np.asarray(x, dtype=np.float64)]
+    n = x.shape[1]
+    widths: list[float] = []
+    outs: list[np.ndarray] = []
+    w = float(lo)
+    while w < hi and len(widths) < limit:
+        held_max, moved_min = 0.0, math.inf
+        out = np.empty((len(rows), n))
+        for i, xi in enumerate(rows):
+            held = xi[0]
+            o = out[i]
+            o[0] = held
+            for k in range(1, n):
+                v = xi[k]
+                d = v - held if v >= held else held - v
+                if d <= w:
+                    held_max = max(held_max, d)
+                else:
+                    moved_min = min(moved_min, d)
+                    held = v
+                o[k] = held
+        widths.append(0.5 * (max(held_max, w) + min(moved_min, hi)))
+        outs.append(out)
+        if not math.isfinite(moved_min):
+            break  # no excursion reaches w: wider bands change nothing more
+        w = moved_min
+    return np.array(widths), np.array(outs).reshape(len(widths), len(rows), n)
+
+
 def _rate(x: np.ndarray, r: float, dt: float, ref: float = 0.0) -> np.ndarray:
     if not math.isfinite(r) or r <= 0:
         return x.copy()
@@ -182,6 +223,11 @@ class Effect:
     tolerance
         The largest leftover fraction of the gap with which the candidate still explains
         it (None: the diagnosis's ``max_leftover``; see the module notes).
+    pieces
+        For an effect whose output changes with :math:`\theta` only in steps (a
+        deadband): ``pieces(x, lo, hi)`` on the runs ``x`` ``(R, N)`` gives one
+        :math:`\theta` for each distinct output over ``[lo, hi)`` and those outputs
+        ``(M, R, N)``; the fit then screens them all (:mod:`~ssme_detect.gap.screen`).
     """
 
     name: str
@@ -196,6 +242,7 @@ class Effect:
     log_grid: bool = False
     min_grid: int = 0
     tolerance: float | None = None
+    pieces: Callable[[np.ndarray, float, float], tuple[np.ndarray, np.ndarray]] | None = None
 
     def allowed_leftover(self, max_leftover: float) -> float:
         """The leftover fraction this candidate may leave: its ``tolerance``, at most
@@ -223,7 +270,8 @@ EFFECTS: dict[str, Effect] = {
         Effect("actuator-lag", "actuator", "input", "tau", "s", 0.0,
                lambda s, dt: (0.0, 50 * dt), _lag),
         Effect("actuator-deadband", "actuator", "input", "width", "input units", 0.0,
-               lambda s, dt: (0.003 * s, 0.3 * s), _deadband, None, True, 25),
+               lambda s, dt: (0.003 * s, 0.3 * s), _deadband, None, True, 25,
+               pieces=_deadband_pieces),
         Effect("actuator-backlash", "actuator", "input", "width", "input units", 0.0,
                lambda s, dt: (0.003 * s, 0.3 * s), _play, None, True, 25),
         Effect("actuator-rate-limit", "actuator", "input", "rate", "input units/s", math.inf,
