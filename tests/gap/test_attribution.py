@@ -242,6 +242,34 @@ def test_an_exact_form_must_leave_the_calibration_runs_within_the_noise_too() ->
     assert att.without("sensor-gain")[0] == "unexplained"
 
 
+def test_a_stand_in_whose_leftover_is_slow_does_not_explain(
+    runs, monkeypatch: pytest.MonkeyPatch
+) -> None:  # type: ignore[no-untyped-def]
+    # a 4-sigma offset of Pc with the bias withheld: a span error takes it all but
+    # b (1 - y / ybar), which follows Pc's level. Spread over every sample that is within
+    # the noise's mean square (leftover z about 1), but the segment means see it
+    import ssme_detect.gap.attribution as A
+
+    u, y = runs
+    hidden = y.copy()
+    hidden[..., 0] += 4.0 * SIGMA[0]
+    real = _noisy(hidden, 1)
+    cands, _ = candidates(INPUTS, OUTPUTS, resimulate=False, exclude=("sensor-bias",))
+    noise = {j: float(s * s) for j, s in enumerate(SIGMA)}
+    att = attribute(*_split(real, u, y), cands, DT, noise_var=noise)
+    gain = next(f for f in att.ranking if (f.effect, f.channel) == ("sensor-gain", "pc_psia"))
+    assert gain.significant
+    assert gain.leftover_z <= 3.0
+    assert gain.leftover_z_cal <= 3.0
+    assert gain.structure_z > 3.0
+    assert not gain.adequate
+    assert att.verdict == "unexplained"
+    # without the segment test the span error would have been the answer
+    monkeypatch.setattr(A, "structure_z", lambda e, var: 0.0)
+    att = attribute(*_split(real, u, y), cands, DT, noise_var=noise)
+    assert (att.verdict, att.verdict_channel) == ("sensor-gain", "pc_psia")
+
+
 def test_the_delay_candidate_keeps_the_gain() -> None:
     # half a sample's dead time on a 2 Hz sine at 25 Hz: cubic Lagrange interpolation's
     # error is at most |(mu+1) mu (mu-1) (mu-2)| / 4! (w dt)^4 = 0.0234 (w dt)^4 at

@@ -42,15 +42,18 @@ candidate explains the gap when ``leftover`` is at most its allowed fraction or 
 ``sensor-lag``, and 0 for the exact forms (bias, gain, delay), which explain the gap
 only if they leave every run within the noise (``leftover_z`` and ``leftover_z_cal`` <=
 3: the calibration runs' levels may tell a form from its stand-ins where the held-out
-runs' do not; where a channel has no noise level, z is NaN and an exact form is judged
-by ``max_leftover``). This is the open-set test: a candidate that only
-stands in for an effect outside the library leaves a gap the noise cannot account for,
-and the answer is then "unexplained" rather than the stand-in. Held-out runs with no gap
-of their own (:math:`E_\text{before}` within ``NO_GAP_Z`` = 3 standard deviations of
-zero) cannot show a shrink; there a candidate is significant on its evidence if it
-leaves the held-out runs within the noise, and explains the gap by ``leftover_cal``
-(an exact form by ``leftover_z_cal`` <= 3). The ``noise``
-candidate changes no prediction; its own test (a white residual) stands for this one.
+runs' do not) and leave it white (``structure_z`` <= 3, the segment-mean test of
+:mod:`~ssme_detect.gap.structure` on the candidate's channel, every run: a stand-in's
+slow leftover moves long segments' means where it hardly moves the mean square; where a
+channel has no noise level, z is NaN and an exact form is judged by ``max_leftover``).
+This is the open-set test: a candidate that only stands in for an effect outside the
+library leaves a gap the noise cannot account for, and the answer is then "unexplained"
+rather than the stand-in. Held-out runs with no gap of their own
+(:math:`E_\text{before}` within ``NO_GAP_Z`` = 3 standard deviations of zero) cannot
+show a shrink; there a candidate is significant on its evidence if it leaves the
+held-out runs within the noise, and explains the gap by ``leftover_cal`` (an exact form
+by ``leftover_z_cal`` and ``structure_z`` <= 3). The ``noise`` candidate changes no
+prediction; its own test (a white residual) stands for this one.
 
 The verdict is the best candidate that explains the gap, ``"unexplained"`` when there is
 none, and ``"ambiguous"`` when another one is not told from the best (listed in
@@ -84,6 +87,7 @@ from ..errors import ConfigError
 from .effects import EFFECTS, Effect
 from .intake import hold_gaps
 from .screen import CONFIRM, screen_pieces
+from .structure import structure_z
 from .where import channel_nrmse
 
 #: A held-out gap within this many noise standard deviations of zero is no gap.
@@ -131,6 +135,7 @@ class Fit:
     leftover_cal: float = float("nan")
     leftover_z_cal: float = float("nan")
     adequate: bool = True
+    structure_z: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form (the ``ranking`` entries of ``ssme-detect gap``)."""
@@ -346,20 +351,44 @@ def _explains(
     held_gap: bool,
     max_leftover: float,
     z_max: float,
+    structure: float = float("nan"),
 ) -> bool:
     """Whether a fit leaving ``left`` = (fraction, z) of the held-out gap and ``left_cal``
     of the calibration runs' explains the gap, for an ``allowed`` fraction (see the module
-    notes): 0, an exact form, must leave the runs within the noise; where the noise is
-    unknown (z NaN) it is judged by ``max_leftover`` like the others."""
+    notes): 0, an exact form, must leave the runs within the noise, and its leftover
+    white (``structure``, :func:`~ssme_detect.gap.structure.structure_z`, at most
+    ``z_max`` where known); where the noise is unknown (z NaN) it is judged by
+    ``max_leftover`` like the others."""
 
     def quiet(z: float) -> bool:
         return bool(np.isfinite(z) and z <= z_max)
 
     if allowed == 0.0:
         if np.isfinite(left[1]) and np.isfinite(left_cal[1]):
-            return (quiet(left[1]) and quiet(left_cal[1])) if held_gap else quiet(left_cal[1])
+            white = not np.isfinite(structure) or structure <= z_max
+            within = (quiet(left[1]) and quiet(left_cal[1])) if held_gap else quiet(left_cal[1])
+            return within and white
         allowed = max_leftover
     return (left[0] <= allowed or quiet(left[1])) if held_gap else left_cal[0] <= allowed
+
+
+def _structure(
+    cs: Sequence[Candidate],
+    cal: tuple[np.ndarray, np.ndarray],
+    held: tuple[np.ndarray, np.ndarray],
+    var: np.ndarray,
+) -> float:
+    """The strongest structure left on the output channels the sensor effects among
+    ``cs`` act on, calibration and held-out runs together (``(real, prediction)`` each);
+    NaN where none of ``cs`` is a sensor effect."""
+    zs = [
+        structure_z(np.concatenate([cal[0] - cal[1], held[0] - held[1]])[..., c.index],
+                    float(var[c.index]))
+        for c in cs
+        if c.effect.acts_on == "output"
+    ]  # fmt: skip
+    finite = [z for z in zs if np.isfinite(z)]
+    return max(finite) if finite else float("nan")
 
 
 def _bic(rss: np.ndarray, n: np.ndarray, k: int) -> float:
@@ -440,6 +469,7 @@ def _pair(
     excess: _Excess,
     ex0: float,
     ex0_cal: float,
+    var: np.ndarray,
 ) -> tuple[dict[str, Any], tuple[Candidate, float]] | None:
     """The greedy second effect on top of the best one, if it earns its parameter; with
     the held-out leftover of the pair (as for single candidates)."""
@@ -488,6 +518,7 @@ def _pair(
         ex, out["leftover_z"] = excess.leftover(h_real, h_pred)
         ex_cal, out["leftover_z_cal"] = excess.leftover(real, pred)
         out["leftover"], out["leftover_cal"] = _ratio(ex, ex0), _ratio(ex_cal, ex0_cal)
+        out["structure_z"] = _structure([c1, c2], (real, pred), (h_real, h_pred), var)
         second = (c2, t2)
     return None if out is None or second is None else (out, second)
 
@@ -631,6 +662,7 @@ def attribute(
         on = c.index if c.effect.acts_on == "output" else None
         ex1, left_z = excess.leftover(h_real, h_pred, on)
         ex1_cal, left_z_cal = excess.leftover(real, pred, on)
+        struct = _structure([c], (real, pred), (h_real, h_pred), var)
         if c.effect.acts_on == "output":
             before, after = float(before_all[c.index]), float(after_all[c.index])
         else:
@@ -641,12 +673,12 @@ def attribute(
         passes = ev >= threshold and (shrink >= min_shrink if held_gap else quiet)
         allowed = c.effect.allowed_leftover(max_leftover)
         adequate = _explains(allowed, (left, left_z), (left_cal, left_z_cal), held_gap,
-                             max_leftover, leftover_z)  # fmt: skip
+                             max_leftover, leftover_z, struct)  # fmt: skip
         scores[(c.effect.name, c.channel)] = _sample_scores(real, pred, excess.weights)
         thetas[(c.effect.name, c.channel)] = (c, theta)
         fits.append(Fit(c.effect.name, c.channel, {c.effect.parameter: theta}, float(ev),
                         before, after, float(shrink), bool(passes), left, left_z,
-                        left_cal, left_z_cal, bool(adequate)))  # fmt: skip
+                        left_cal, left_z_cal, bool(adequate), struct))  # fmt: skip
     fits.sort(key=lambda f: (not (f.significant and f.adequate), not f.significant, -f.evidence))
     verdict, channel, tied = decide(fits, tie=tie, scores=scores)
     best = fits[0] if fits else None
@@ -657,7 +689,7 @@ def attribute(
     found = None
     if pairs and c1 is not None and best is not None and best.significant:
         found = _pair((c1, t1, best), cands, cal, held, dt, weights, bic0, simulate,
-                      threshold, min_shrink, n_grid, excess, ex0, ex0_cal)  # fmt: skip
+                      threshold, min_shrink, n_grid, excess, ex0, ex0_cal, var)  # fmt: skip
     pair = None if found is None else found[0]
     if found is not None:
         fix = (*fix, found[1])  # the pair explains more: the correction has both
@@ -668,7 +700,7 @@ def attribute(
             min(c.effect.allowed_leftover(max_leftover) for c in (c1, found[1][0])),
             (found[0]["leftover"], found[0]["leftover_z"]),
             (found[0]["leftover_cal"], found[0]["leftover_z_cal"]),
-            held_gap, max_leftover, leftover_z,
+            held_gap, max_leftover, leftover_z, found[0]["structure_z"],
         )  # fmt: skip
         if not ok or best is None:
             return Attribution(fits, verdict, None, tied, list(untested), pair, (), scores, tie)

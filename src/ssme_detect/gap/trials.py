@@ -316,7 +316,8 @@ def _stand_in(t: dict[str, Any]) -> dict[str, Any] | None:
 
 def _inseparable(t: dict[str, Any], z: float = 3.0) -> bool:
     """Whether the leave-one-effect-out stand-in leaves the held-out and the calibration
-    runs within ``z`` noise standard deviations: no leftover test at ``z`` refuses it."""
+    runs within ``z`` noise standard deviations: no leftover test at ``z`` refuses it (an
+    exact form that answered also left a white leftover, ``structure_z`` <= 3)."""
     f = _stand_in(t)
 
     def within(v: Any) -> bool:
