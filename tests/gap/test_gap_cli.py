@@ -63,6 +63,12 @@ def test_gap_on_paired_files_names_a_hidden_sensor_lag(tmp_path: Path) -> None:
     assert {u["effect"] for u in doc["untested"]} >= {"actuator-lag", "turbine-efficiency"}
     for f in ("gap.md", "gap_map.png", "model_error_bode.png"):
         assert (rep / f).stat().st_size > 0
+    # the Which table shows the three leftover tests of each candidate, as in the JSON
+    row = next(x for x in (rep / "gap.md").read_text().splitlines()
+               if x.startswith("| sensor-lag | `pc_psia`"))  # fmt: skip
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    zs = [top["leftover_z"], top["leftover_z_cal"], top["structure_z"]]
+    assert cells[8:11] == [f"{z:.1f}" for z in zs]
 
 
 def test_gap_refuses_bad_arguments(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -53,8 +53,9 @@ def gap_markdown(doc: dict[str, Any]) -> str:
         "## Which",
         "",
         "| effect | channel | parameter | evidence (BIC) | held-out NRMSE before | after "
-        "| shrink | gap left | significant | explains |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| shrink | gap left | z held-out | z calibration | z structure | significant "
+        "| explains |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for f in doc["ranking"][:12]:
         ((pname, pval),) = f["params"].items()
@@ -62,9 +63,19 @@ def gap_markdown(doc: dict[str, Any]) -> str:
             f"| {f['effect']} | `{f['channel']}` | {pname} = {pval:.4g} | {f['evidence']:.1f} "
             f"| {_f(f['heldout_nrmse_before'])} | {_f(f['heldout_nrmse_after'])} "
             f"| {_f(f['shrink_ratio'], '{:.2f}')} | {_f(f.get('leftover'), '{:.2f}')} "
+            f"| {_f(f.get('leftover_z'), '{:.1f}')} | {_f(f.get('leftover_z_cal'), '{:.1f}')} "
+            f"| {_f(f.get('structure_z'), '{:.1f}')} "
             f"| {'yes' if f['significant'] else 'no'} "
             f"| {'yes' if f['significant'] and f.get('adequate', True) else 'no'} |"
         )
+    lines += [
+        "",
+        "Gap left: the share of the held-out gap's excess over the sensor noise the "
+        "candidate leaves; z: what it leaves in noise standard deviations on the held-out "
+        "and the calibration runs, and the strongest structure in its segment means (see "
+        "docs/gap.md). An exact form (sensor-bias, sensor-gain, delay) explains the gap only "
+        "with all three at most 3.",
+    ]
     pair = doc.get("pair")
     if pair:
         names = " + ".join(f"{e['effect']} on `{e['channel']}`" for e in pair["effects"])

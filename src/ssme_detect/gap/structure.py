@@ -76,4 +76,4 @@ def structure_z(e: np.ndarray, var: float) -> float:
         logp = min(logp, _log_sf(q, dof))
     # Bonferroni over the scales, then the one-sided normal quantile of that p (0 where
     # the adjusted p reaches one half: nothing stands out)
-    return float(-ndtri_exp(min(logp + math.log(len(scales)), math.log(0.5))))
+    return max(0.0, float(-ndtri_exp(min(logp + math.log(len(scales)), math.log(0.5)))))
