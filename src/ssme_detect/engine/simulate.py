@@ -217,7 +217,10 @@ def _run_kernel(
     out_aux = np.empty((r, n_samples, L.N_AUX))
     status = np.zeros((r, 2), dtype=np.int64)
     cmds = np.ascontiguousarray(cmds, dtype=np.float64).copy()
-    ctrl = _ctrl_vector(model, controller)
+    # only the closed loop reads the gains and the trim map: an open-loop run of an
+    # off-design engine (every candidate and hidden effect of the gap tools makes one)
+    # need not trim it on the whole grid first
+    ctrl = _ctrl_vector(model, controller) if closed else np.zeros(N_CTRL_HEAD)
     integ0 = np.zeros((r, 2))
     if closed:
         # bumpless start: the PI integrators begin where the commands equal the initial
