@@ -6,6 +6,7 @@ import dataclasses
 import itertools
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -51,6 +52,26 @@ def test_the_pieces_stop_where_no_excursion_reaches_the_width() -> None:
     # widths in [0.5, 1): both moves pass; [1, 3): only the jump of 3; [3, 10): none
     np.testing.assert_allclose(widths, [0.75, 2.0, 6.5])
     np.testing.assert_array_equal(outs[:, 0], [[0, 1, 1, 3], [0, 0, 0, 3], [0, 0, 0, 0]])
+
+
+def test_too_many_pieces_fall_back_to_the_grid(monkeypatch: pytest.MonkeyPatch) -> None:
+    import ssme_detect.gap.effects as E
+
+    x = _walks(4)
+    assert DEADBAND.pieces(x, 0.05, 3.0) is not None  # type: ignore[misc]
+    assert E._deadband_pieces(x, 0.05, 3.0, budget=10 * x.size) is None
+    # the fit of a long record then takes the grid and its refinement, and still fits
+    monkeypatch.setattr(E, "PIECES_BUDGET", 10)
+    u = np.stack([4.0 * x, np.zeros_like(x)], axis=-1)
+    hidden = u.copy()
+    hidden[..., 0] = _staircases(4.0 * x, 1.5)
+    real = _fir_simulator(hidden)
+    y_sim = _fir_simulator(u)
+    cands = [c for c in candidates(("a", "b"), ("y1", "y2"), resimulate=True)[0]
+             if c.effect.name == "actuator-deadband" and c.channel == "a"]  # fmt: skip
+    att = attribute((real[:2], u[:2], y_sim[:2]), (real[2:], u[2:], y_sim[2:]), cands, DT,
+                    simulate=_fir_simulator, n_grid=11, pairs=False)  # fmt: skip
+    assert att.ranking[0].shrink_ratio > 1.0
 
 
 def test_a_linear_system_s_impulse_responses_are_recovered() -> None:

@@ -438,14 +438,16 @@ def _fit_theta(
     if c.effect.pieces is not None and c.effect.acts_on == "input" and simulate is not None:
         # the misfit is piecewise constant: screen every piece, run the best few
         x = np.stack([hold_gaps(v) for v in _inputs(fixed, u, dt)[..., c.index]])
-        thetas, outs = c.effect.pieces(x, lo, hi)
-        base = run(c.effect.null)
-        one = replace(c, index=0)  # the candidate on x alone
-        steps = np.stack([_inputs([(one, float(t))], x[..., None], dt)[..., 0] for t in grid])
-        best = screen_pieces(thetas, outs - x, real - base, weights, steps - x,
-                             np.stack(preds) - base, dt, CONFIRM)  # fmt: skip
-        tried = [(costs[k], float(grid[k])), *((cost(float(t)), float(t)) for t in best)]
-        return min(tried)[1]
+        found = c.effect.pieces(x, lo, hi)
+        if found is not None:  # else too many to enumerate: the grid and refinement
+            thetas, outs = found
+            base = run(c.effect.null)
+            one = replace(c, index=0)  # the candidate on x alone
+            steps = np.stack([_inputs([(one, float(t))], x[..., None], dt)[..., 0] for t in grid])
+            best = screen_pieces(thetas, outs - x, real - base, weights, steps - x,
+                                 np.stack(preds) - base, dt, CONFIRM)  # fmt: skip
+            tried = [(costs[k], float(grid[k])), *((cost(float(t)), float(t)) for t in best)]
+            return min(tried)[1]
     a, b = grid[max(k - 1, 0)], grid[min(k + 1, n_grid - 1)]
     if b <= a:
         return float(grid[k])

@@ -132,24 +132,32 @@ def _deadband(x: np.ndarray, w: float, dt: float, ref: float = 0.0) -> np.ndarra
     return out
 
 
+#: The most samples :func:`_deadband_pieces` writes (pieces x runs x samples: 80 MB and a
+#: few seconds); beyond it the fit falls back to its grid and refinement.
+PIECES_BUDGET = 10_000_000
+
+
 def _deadband_pieces(
-    x: np.ndarray, lo: float, hi: float, limit: int = 8192
-) -> tuple[np.ndarray, np.ndarray]:
+    x: np.ndarray, lo: float, hi: float, budget: int | None = None
+) -> tuple[np.ndarray, np.ndarray] | None:
     r"""Every distinct output of the deadband on the runs ``x`` ``(R, N)`` as its width
     sweeps ``[lo, hi)``: one width each (the middle of its interval) and the outputs
-    ``(M, R, N)``.
+    ``(M, R, N)``; None if they would take more than ``budget`` samples
+    (:data:`PIECES_BUDGET`: long records have more pieces, each longer).
 
     A run's staircase depends on :math:`w` only through the comparisons
     :math:`|x_k - u'_{k-1}| \le w`, so it is the same for every :math:`w` in
     :math:`[\max_{\text{held}} |x_k - u'_{k-1}|, \min_{\text{moved}} |x_k - u'_{k-1}|)`;
-    the runs' intervals intersect, and the next piece starts where this one ends. At most
-    ``limit`` pieces (the widest widths are then not reached)."""
+    the runs' intervals intersect, and the next piece starts where this one ends."""
     rows = [[float(v) for v in xi] for xi in np.asarray(x, dtype=np.float64)]
     n = x.shape[1]
+    most = (PIECES_BUDGET if budget is None else budget) // max(len(rows) * n, 1)
     widths: list[float] = []
     outs: list[np.ndarray] = []
     w = float(lo)
-    while w < hi and len(widths) < limit:
+    while w < hi:
+        if len(widths) >= most:
+            return None
         held_max, moved_min = 0.0, math.inf
         out = np.empty((len(rows), n))
         for i, xi in enumerate(rows):
@@ -228,6 +236,7 @@ class Effect:
         deadband): ``pieces(x, lo, hi)`` on the runs ``x`` ``(R, N)`` gives one
         :math:`\theta` for each distinct output over ``[lo, hi)`` and those outputs
         ``(M, R, N)``; the fit then screens them all (:mod:`~ssme_detect.gap.screen`).
+        None where there are too many: the fit then uses its grid and refinement.
     """
 
     name: str
@@ -242,7 +251,7 @@ class Effect:
     log_grid: bool = False
     min_grid: int = 0
     tolerance: float | None = None
-    pieces: Callable[[np.ndarray, float, float], tuple[np.ndarray, np.ndarray]] | None = None
+    pieces: Callable[[np.ndarray, float, float], tuple[np.ndarray, np.ndarray] | None] | None = None
 
     def allowed_leftover(self, max_leftover: float) -> float:
         """The leftover fraction this candidate may leave: its ``tolerance``, at most
