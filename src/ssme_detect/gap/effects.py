@@ -121,14 +121,26 @@ def _play(x: np.ndarray, w: float, dt: float, ref: float = 0.0) -> np.ndarray:
     return out
 
 
+def _deadband_walk(x: list[float], w: float, out: np.ndarray) -> float:
+    """One run's deadband staircase at width ``w`` into ``out``: the servo ignores command
+    changes within the band, then goes to the command. Returns the smallest excursion
+    that moved it (inf if none)."""
+    held = out[0] = x[0]
+    moved = math.inf
+    for k in range(1, len(x)):
+        d = abs(x[k] - held)
+        if d > w:
+            moved = min(moved, d)
+            held = x[k]
+        out[k] = held
+    return moved
+
+
 def _deadband(x: np.ndarray, w: float, dt: float, ref: float = 0.0) -> np.ndarray:
     if w <= 0:
         return x.copy()
     out = np.empty_like(x)
-    out[0] = x[0]
-    for k in range(1, x.shape[0]):
-        # the servo ignores command changes within the band, then goes to the command
-        out[k] = out[k - 1] if abs(x[k] - out[k - 1]) <= w else x[k]
+    _deadband_walk(x.tolist(), w, out)
     return out
 
 
@@ -146,10 +158,10 @@ def _deadband_pieces(
     (:data:`PIECES_BUDGET`: long records have more pieces, each longer).
 
     A run's staircase depends on :math:`w` only through the comparisons
-    :math:`|x_k - u'_{k-1}| \le w`, so it is the same for every :math:`w` in
-    :math:`[\max_{\text{held}} |x_k - u'_{k-1}|, \min_{\text{moved}} |x_k - u'_{k-1}|)`;
-    the runs' intervals intersect, and the next piece starts where this one ends."""
-    rows = [[float(v) for v in xi] for xi in np.asarray(x, dtype=np.float64)]
+    :math:`|x_k - u'_{k-1}| \le w`, so it is the same from :math:`w` up to the smallest
+    excursion that moved it, :math:`\min_{\text{moved}} |x_k - u'_{k-1}|`, where the
+    next piece starts (the runs' pieces intersect)."""
+    rows = np.asarray(x, dtype=np.float64).tolist()
     n = x.shape[1]
     most = (PIECES_BUDGET if budget is None else budget) // max(len(rows) * n, 1)
     widths: list[float] = []
@@ -158,22 +170,9 @@ def _deadband_pieces(
     while w < hi:
         if len(widths) >= most:
             return None
-        held_max, moved_min = 0.0, math.inf
         out = np.empty((len(rows), n))
-        for i, xi in enumerate(rows):
-            held = xi[0]
-            o = out[i]
-            o[0] = held
-            for k in range(1, n):
-                v = xi[k]
-                d = v - held if v >= held else held - v
-                if d <= w:
-                    held_max = max(held_max, d)
-                else:
-                    moved_min = min(moved_min, d)
-                    held = v
-                o[k] = held
-        widths.append(0.5 * (max(held_max, w) + min(moved_min, hi)))
+        moved_min = min(_deadband_walk(xi, w, out[i]) for i, xi in enumerate(rows))
+        widths.append(0.5 * (w + min(moved_min, hi)))
         outs.append(out)
         if not math.isfinite(moved_min):
             break  # no excursion reaches w: wider bands change nothing more

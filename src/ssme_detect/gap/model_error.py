@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import DataError
 
-__all__ = ["ModelErrorModel", "fit_model_error"]
+__all__ = ["ModelErrorModel", "fit_model_error", "lag_matrix"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,7 +61,9 @@ class ModelErrorModel:
         return self.magnitude > self.null_hi
 
 
-def _design(u: np.ndarray, n_taps: int) -> np.ndarray:
+def lag_matrix(u: np.ndarray, n_taps: int) -> np.ndarray:
+    """The FIR regressors ``(N, m * n_taps)`` of the signals ``u`` ``(N, m)``: column
+    ``q * n_taps + l`` is signal ``q`` delayed by ``l`` samples (zeros before the start)."""
     n, m = u.shape
     phi = np.zeros((n, m * n_taps))
     for q in range(m):
@@ -92,7 +94,7 @@ def fit_model_error(
     rows_phi, rows_e = [], []
     for i in range(e.shape[0]):
         ui = uu[i] - uu[i].mean(axis=0)
-        phi = _design(ui, n_taps)
+        phi = lag_matrix(ui, n_taps)
         ok = np.isfinite(e[i]).all(axis=1)
         ok[: n_taps - 1] = False  # the first taps see before the record
         ei = e[i] - np.nanmean(e[i], axis=0)

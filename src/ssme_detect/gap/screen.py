@@ -2,9 +2,9 @@ r"""Fitting a parameter that changes the prediction only in steps: a deadband's 
 
 A deadband's staircase stays the same while its width moves between two of the
 command's excursions, so the misfit is piecewise constant in the width, with minima as
-narrow as those pieces (on throttle profiles about a thousand pieces over the bounds, the
-median under 0.01 % of the command's range). A grid steps over such a minimum and a
-local refinement finds no slope to follow. :func:`screen_pieces` takes every distinct
+narrow as those pieces (a thousand or more over the bounds on the blind check's throttle
+profiles, most of them far narrower than any grid step). A grid steps over such a
+minimum and a local refinement finds no slope to follow. :func:`screen_pieces` takes every distinct
 output the effect gives over its bounds (:attr:`~ssme_detect.gap.effects.Effect.pieces`)
 and scores each with a linear surrogate of the simulator about the prediction without
 the effect,
@@ -27,22 +27,14 @@ import math
 import numpy as np
 from scipy.signal import fftconvolve
 
+from .model_error import lag_matrix
+
 __all__ = ["CONFIRM", "MEMORY_S", "fir_responses", "screen_pieces"]
 
 #: The surrogate's memory [s]: the engine's pumps and chamber settle well within it.
 MEMORY_S = 1.0
 #: How many of the surrogate's best pieces the simulator runs.
 CONFIRM = 8
-
-
-def _lagged(d: np.ndarray, taps: int) -> np.ndarray:
-    """The lag matrix ``(N, taps)`` of one signal ``d`` ``(N,)``: column ``l`` is ``d``
-    delayed by ``l`` samples (zeros before the start)."""
-    n = d.shape[0]
-    out = np.zeros((n, taps))
-    for lag in range(taps):
-        out[lag:, lag] = d[: n - lag]
-    return out
 
 
 def fir_responses(deltas: np.ndarray, changes: np.ndarray, taps: int) -> np.ndarray:
@@ -54,7 +46,8 @@ def fir_responses(deltas: np.ndarray, changes: np.ndarray, taps: int) -> np.ndar
     p = changes.shape[3]
     h = np.zeros((r, taps, p))
     for i in range(r):
-        x = np.concatenate([_lagged(np.nan_to_num(deltas[m, i]), taps) for m in range(g)])
+        x = np.concatenate([lag_matrix(np.nan_to_num(deltas[m, i])[:, None], taps)
+                            for m in range(g)])  # fmt: skip
         y = changes[:, i].reshape(g * n, p)
         ok = np.isfinite(y).all(axis=1)
         if ok.sum() >= taps:
