@@ -19,3 +19,21 @@ def linked_model():  # type: ignore[no-untyped-def]
     from ssme_detect.pipeline import default_linked_model
 
     return default_linked_model()
+
+
+def _reencode(path, schema, edit):  # type: ignore[no-untyped-def]
+    """Rewrite the artefact at ``path`` with ``edit(doc, arrays)`` applied and a *valid*
+    digest: a hostile edit that the digest cannot catch, for the loaders' own checks."""
+    from ssme_detect.artefact import decode_artefact, encode_artefact
+
+    doc, arrays = decode_artefact(path.read_bytes(), schema)
+    arrays = {k: v.copy() for k, v in arrays.items()}
+    edit(doc, arrays)
+    path.write_bytes(encode_artefact(doc.pop("schema", schema), doc, arrays))
+    return path
+
+
+@pytest.fixture
+def reencode():  # type: ignore[no-untyped-def]
+    """``reencode(path, schema, edit)``: see :func:`_reencode`."""
+    return _reencode

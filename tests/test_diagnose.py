@@ -205,31 +205,37 @@ def test_bad_use_is_a_clear_error(trained) -> None:  # type: ignore[no-untyped-d
         DiagnoserSettings(n_train=0)
 
 
-def test_save_and_load_give_the_same_diagnoses(trained, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from ssme_detect.classify.diagnoser_store import load_diagnoser, save_diagnoser
+def test_save_and_load_give_the_same_diagnoses(trained, tmp_path, reencode) -> None:  # type: ignore[no-untyped-def]
+    from ssme_detect.classify.diagnoser_store import SCHEMA, load_diagnoser, save_diagnoser
 
     diag, _, _, test = trained
-    json_path, tensors, linked = save_diagnoser(diag, tmp_path / "diag.json")
-    assert tensors.suffix == ".safetensors"
-    assert linked.name == "diag.linked.json"
-    back = load_diagnoser(json_path)
+    f = save_diagnoser(diag, tmp_path / "diag.sdm")
+    assert [p.name for p in tmp_path.iterdir()] == ["diag.sdm"]  # the linked model is inside
+    back = load_diagnoser(f)
     a = diag.diagnose_evidence(test.evidence)
     b = back.diagnose_evidence(test.evidence)
     assert [(x.label, x.severity, x.interval) for x in a] == [
         (x.label, x.severity, x.interval) for x in b
     ]
-    blob = bytearray(tensors.read_bytes())
+    np.testing.assert_array_equal(back.linked_.coef, diag.linked_.coef)
+    blob = bytearray(f.read_bytes())
     blob[-1] ^= 1
-    tensors.write_bytes(bytes(blob))
+    f.write_bytes(bytes(blob))
     with pytest.raises(DataError, match="does not match the SHA-256"):
-        load_diagnoser(json_path)
-    with pytest.raises(ConfigError, match=r"path must end in \.json"):
-        save_diagnoser(diag, tmp_path / "diag.bin")
-    # the linked model beside it is covered too
-    json_path, _, linked = save_diagnoser(diag, tmp_path / "again.json")
-    linked.write_text(linked.read_text().replace('"dt"', '"dt" ', 1))
-    with pytest.raises(DataError, match=r"linked model .* does not match the SHA-256"):
-        load_diagnoser(json_path)
+        load_diagnoser(f)
+    with pytest.raises(ConfigError, match=r"ending in \.sdm"):
+        save_diagnoser(diag, tmp_path / "diag.json")
+
+    # the embedded linked model is verified on its own too: a digest recomputed over the
+    # outer file does not make a changed inner model acceptable
+    def damage_linked(doc, arrays):  # type: ignore[no-untyped-def]
+        inner = arrays["linked.artefact"]
+        inner[len(inner) // 2] ^= 1
+
+    f = save_diagnoser(diag, tmp_path / "again.sdm")
+    reencode(f, SCHEMA, damage_linked)
+    with pytest.raises(DataError, match=r"the linked model in .* does not match the SHA-256"):
+        load_diagnoser(f)
 
 
 def test_default_diagnoser_is_trained_once_then_read_from_the_cache(

@@ -1,7 +1,8 @@
-"""save_classifier / load_classifier: exact round trip, safetensors not pickle, refusals."""
+"""save_classifier / load_classifier: exact round trip, one verified file, refusals."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import struct
 from collections.abc import Callable
@@ -22,12 +23,9 @@ Windows = Callable[[str, float, int, np.random.Generator], tuple[np.ndarray, np.
 def test_round_trip_gives_identical_outputs(
     fitted: TwoLevelClassifier, windows: Windows, tmp_path: Path
 ) -> None:
-    j, _t = save_classifier(fitted, tmp_path / "clf.json")
-    assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "clf.json",
-        "clf.safetensors",
-    ]  # no temp files
-    back = load_classifier(j)
+    f = save_classifier(fitted, tmp_path / "clf.sdm")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clf.sdm"]  # one file, no temp files
+    back = load_classifier(f)
     assert back.get_params() == fitted.get_params()
     assert back.reports_ == fitted.reports_
     assert back.severities_ == fitted.severities_
@@ -44,11 +42,22 @@ def test_round_trip_gives_identical_outputs(
     assert back.classify(pc[0], mr[0]) == fitted.classify(pc[0], mr[0])
 
 
-def test_files_are_json_and_safetensors_with_provenance(
+def test_the_file_is_a_verified_safetensors_payload_with_provenance(
     fitted: TwoLevelClassifier, tmp_path: Path
 ) -> None:
-    j, t = save_classifier(fitted, tmp_path / "clf.json")
-    doc = json.loads(j.read_text())
+    f = save_classifier(fitted, tmp_path / "clf.sdm")
+    raw = f.read_bytes()
+    head, _, payload = raw.partition(b"\n")
+    tag, digest, size = head.split(b" ")
+    assert tag == b"SSMEDETECT-ARTEFACT/1"
+    assert hashlib.sha256(payload).hexdigest().encode() == digest
+    assert int(size) == len(payload)
+    assert payload[:1] != b"\x80"  # not a pickle
+    (n,) = struct.unpack("<Q", payload[:8])  # safetensors: u64 header length, JSON header
+    header = json.loads(payload[8 : 8 + n])
+    assert header["pc.w1"]["dtype"] == "F64"
+    assert header["pc.w1"]["shape"] == [20, 200]
+    doc = json.loads(header["__metadata__"]["ssme_detect"])
     assert doc["schema"] == SCHEMA
     assert doc["version"] == ssme_detect.__version__
     assert doc["severities"] == {"opov": [45.0, 47.0, 50.0], "fpov": [53.0, 57.0, 59.5]}
@@ -57,71 +66,85 @@ def test_files_are_json_and_safetensors_with_provenance(
     scale = fitted.networks_["mr"].input_scale.item()
     assert doc["networks"]["mr"]["input_scale"] == scale
     assert doc["networks"]["pc-fpov"]["n_outputs"] == 3
-    raw = t.read_bytes()
-    assert raw[:1] != b"\x80"  # not a pickle
-    (size,) = struct.unpack("<Q", raw[:8])  # safetensors: u64 header length, JSON header
-    header = json.loads(raw[8 : 8 + size])
-    assert header["pc.w1"]["dtype"] == "F64"
-    assert header["pc.w1"]["shape"] == [20, 200]
-    assert header["__metadata__"] == {"schema": SCHEMA}
 
 
-def test_changed_tensors_wrong_schema_and_missing_files_are_refused(
-    fitted: TwoLevelClassifier, tmp_path: Path
-) -> None:
-    j, t = save_classifier(fitted, tmp_path / "clf.json")
-    doc = json.loads(j.read_text())
-    data = bytearray(t.read_bytes())
-    data[-9] ^= 0x55
-    t.write_bytes(bytes(data))
+def test_an_edited_severity_is_refused(fitted: TwoLevelClassifier, tmp_path: Path) -> None:
+    # the case of issue 16: 45.3 deg in the JSON read as 11.5 deg, silently
+    f = save_classifier(fitted, tmp_path / "clf.sdm")
+    raw = f.read_bytes()
+    at = raw.index(b"45.0")
+    f.write_bytes(raw[:at] + b"11.5" + raw[at + 4 :])
     with pytest.raises(DataError, match="SHA-256"):
-        load_classifier(j)
-    doc["schema"] = "ssme-detect/classifier/0"
-    j.write_text(json.dumps(doc))
-    with pytest.raises(
-        DataError,
-        match="must have schema 'ssme-detect/classifier/1'; got 'ssme-detect/classifier/0'",
-    ):
-        load_classifier(j)
-    j.write_text("{not json")
-    with pytest.raises(DataError, match="is not valid JSON"):
-        load_classifier(j)
+        load_classifier(f)
     with pytest.raises(DataError, match="does not exist"):
-        load_classifier(tmp_path / "nothing.json")
-    t.unlink()
-    doc["schema"] = SCHEMA
-    j.write_text(json.dumps(doc))
-    with pytest.raises(DataError, match=r"tensors file .* is missing"):
-        load_classifier(j)
+        load_classifier(tmp_path / "nothing.sdm")
+    f.write_text("{not json")
+    with pytest.raises(DataError, match="not an ssme-detect artefact"):
+        load_classifier(f)
 
 
-def test_a_mangled_description_is_a_data_error(fitted: TwoLevelClassifier, tmp_path: Path) -> None:
-    j, _ = save_classifier(fitted, tmp_path / "clf.json")
-    doc = json.loads(j.read_text())
-    doc["networks"]["pc"]["n_hidden"] = 19  # shapes no longer match the tensors
-    j.write_text(json.dumps(doc))
-    with pytest.raises(DataError, match="does not describe a classifier"):
-        load_classifier(j)
-    del doc["networks"]["mr-fpov"]
-    j.write_text(json.dumps(doc))
+def test_a_mangled_description_is_a_data_error(
+    fitted: TwoLevelClassifier,
+    tmp_path: Path,
+    reencode,  # type: ignore[no-untyped-def]
+) -> None:
+    f = save_classifier(fitted, tmp_path / "clf.sdm")
+    reencode(f, SCHEMA, lambda d, a: d["networks"]["pc"].update(n_hidden=19))
+    with pytest.raises(DataError, match="tensor 'w1' must have shape"):
+        load_classifier(f)
+    f = save_classifier(fitted, tmp_path / "clf.sdm")
+    reencode(f, SCHEMA, lambda d, a: d["networks"].pop("mr-fpov"))
     with pytest.raises(DataError, match="lacks or mangles the entry 'mr-fpov'"):
-        load_classifier(j)
+        load_classifier(f)
+    f = save_classifier(fitted, tmp_path / "clf.sdm")
+    reencode(f, SCHEMA, lambda d, a: d["params"].update(severities_opov=[45.0, 47.0]))
+    with pytest.raises(DataError, match="sizes do not match"):
+        load_classifier(f)
+    f = save_classifier(fitted, tmp_path / "clf.sdm")
+    reencode(f, SCHEMA, lambda d, a: a.update({"pc.w1": a["pc.w1"] * np.nan}))
+    with pytest.raises(DataError, match="non-finite"):
+        load_classifier(f)
 
 
 def test_bad_save_arguments(fitted: TwoLevelClassifier, tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match=r"path must end in \.json"):
-        save_classifier(fitted, tmp_path / "clf.st")
+    with pytest.raises(ConfigError, match=r"ending in \.sdm"):
+        save_classifier(fitted, tmp_path / "clf.json")
     with pytest.raises(ConfigError, match="clf must be a fitted TwoLevelClassifier"):
-        save_classifier(TwoLevelClassifier(), tmp_path / "clf.json")
+        save_classifier(TwoLevelClassifier(), tmp_path / "clf.sdm")
     with pytest.raises(ConfigError, match="output folder"):
-        save_classifier(fitted, tmp_path / "no" / "clf.json")
+        save_classifier(fitted, tmp_path / "no" / "clf.sdm")
     assert list(tmp_path.iterdir()) == []
 
 
 def test_loading_onto_cuda_without_cuda_is_a_config_error(
     fitted: TwoLevelClassifier, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    j, _ = save_classifier(fitted, tmp_path / "clf.json")
+    f = save_classifier(fitted, tmp_path / "clf.sdm")
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     with pytest.raises(ConfigError, match="device='cuda' was requested"):
-        load_classifier(j, device="cuda")
+        load_classifier(f, device="cuda")
+
+
+def test_a_0_1_classifier_is_refused_then_upgraded_exactly(
+    fitted: TwoLevelClassifier, windows: Windows, tmp_path: Path
+) -> None:
+    from safetensors.torch import save
+
+    from ssme_detect.artefact import LegacyArtefactError, decode_artefact
+    from ssme_detect.upgrade import upgrade_artefact
+
+    doc, _ = decode_artefact(save_classifier(fitted, tmp_path / "c.sdm").read_bytes(), SCHEMA)
+    tensors = {f"{n}.{k}": v for n, net in fitted.networks_.items()
+               for k, v in net.state_dict().items()}  # fmt: skip
+    blob = save(tensors, metadata={"schema": "ssme-detect/classifier/1"})
+    (tmp_path / "old.safetensors").write_bytes(blob)
+    doc.update(schema="ssme-detect/classifier/1", tensors="old.safetensors",
+               tensors_sha256=hashlib.sha256(blob).hexdigest())  # fmt: skip
+    (tmp_path / "old.json").write_text(json.dumps(doc))
+    with pytest.raises(LegacyArtefactError, match="ssme-detect upgrade"):
+        load_classifier(tmp_path / "old.json")
+    kind, new = upgrade_artefact(tmp_path / "old.json", tmp_path / "new.sdm")
+    assert kind == "classifier"
+    pc, mr = windows("fpov", 55.0, 4, np.random.default_rng(5))
+    np.testing.assert_array_equal(load_classifier(new).predict_proba(pc, mr),
+                                  fitted.predict_proba(pc, mr))  # fmt: skip

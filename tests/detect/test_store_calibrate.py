@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ from ssme_detect.detect import (
     save_detector,
 )
 from ssme_detect.detect.arl import llr_cusum_arl
+from ssme_detect.detect.store import SCHEMA
 from ssme_detect.errors import ConfigError, DataError
 
 COV = np.array([[1.5, 0.2], [0.2, 0.8]])
@@ -34,31 +34,40 @@ DETECTORS = [
 
 @pytest.mark.parametrize("det", DETECTORS, ids=lambda d: d.name)
 def test_round_trip_gives_the_same_detector(det, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    j, z = save_detector(det, tmp_path / "det.json")
-    back = load_detector(j)
+    f = save_detector(det, tmp_path / "det.sdm")
+    assert [p.name for p in tmp_path.iterdir()] == ["det.sdm"]
+    back = load_detector(f)
     r = np.random.default_rng(0).multivariate_normal([0.3, 0.0], COV, size=(3, 400))
     a, b = det.run(r), back.run(r)
     np.testing.assert_allclose(a.statistic, b.statistic, rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(a.alarm, b.alarm)
-    # tampering with the arrays is refused
-    data = bytearray(z.read_bytes())
-    data[-30] ^= 0x55
-    z.write_bytes(bytes(data))
+    # tampering with the settings (the case of issue 16: h 5 -> 1e9) is refused
+    blob = f.read_bytes()
+    # the document is JSON inside the safetensors header's JSON, so its quotes are escaped
+    key = next(k for k in (b'\\"h\\":', b'\\"alpha\\":', b'\\"threshold\\":') if k in blob)
+    at = blob.index(key) + len(key)
+    f.write_bytes(blob[:at] + b"9" + blob[at + 1 :])
     with pytest.raises(DataError, match="SHA-256"):
-        load_detector(j)
+        load_detector(f)
 
 
-def test_unknown_kind_and_wrong_schema(tmp_path: Path) -> None:
-    j, _ = save_detector(DETECTORS[0], tmp_path / "d.json")
-    doc = json.loads(j.read_text())
-    doc["kind"] = "oracle"
-    j.write_text(json.dumps(doc))
-    with pytest.raises(DataError, match="unknown kind"):
-        load_detector(j)
-    doc["schema"] = "x/0"
-    j.write_text(json.dumps(doc))
-    with pytest.raises(DataError, match="must have schema"):
-        load_detector(j)
+def test_unknown_kind_bad_values_and_wrong_schema(tmp_path: Path, reencode) -> None:  # type: ignore[no-untyped-def]
+    f = save_detector(DETECTORS[0], tmp_path / "d.sdm")
+    reencode(f, SCHEMA, lambda d, a: d.update(kind="oracle"))
+    with pytest.raises(DataError, match="entry 'kind' must be one of"):
+        load_detector(f)
+    f = save_detector(DETECTORS[0], tmp_path / "d.sdm")
+    reencode(f, SCHEMA, lambda d, a: d.update(h="5"))
+    with pytest.raises(DataError, match="entry 'h' must be float; got '5'"):
+        load_detector(f)
+    f = save_detector(DETECTORS[0], tmp_path / "d.sdm")
+    reencode(f, SCHEMA, lambda d, a: a.update(cov=np.eye(3)))
+    with pytest.raises(DataError, match="invalid detector"):
+        load_detector(f)
+    f = save_detector(DETECTORS[0], tmp_path / "d.sdm")
+    reencode(f, SCHEMA, lambda d, a: d.update(schema="x/0"))
+    with pytest.raises(DataError, match="holds 'x/0', not 'ssme-detect/detector/2'"):
+        load_detector(f)
 
 
 def test_rate_calibration_on_correlated_residuals() -> None:

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import warnings
 
 import numpy as np
 import pytest
 
-from ssme_detect.errors import DataError
+from ssme_detect.errors import ConfigError, DataError
 from ssme_detect.ident.alpha import AlphaModel, AlphaStructure
 from ssme_detect.ident.fit import AlphaFit
 from ssme_detect.ident.linked import (
@@ -93,25 +92,23 @@ def test_extrapolation_warns(linked: LinkedModel) -> None:
 
 
 def test_save_load_round_trip_and_tamper(linked: LinkedModel, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    j, z = linked.save(tmp_path / "m.json")
-    assert z.name == "m.npz"
-    back = LinkedModel.load(j)
+    f = linked.save(tmp_path / "m.sdm")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.sdm"]  # one file, nothing beside
+    back = LinkedModel.load(f)
     np.testing.assert_array_equal(back.coef, linked.coef)
     np.testing.assert_allclose(back.at(80.0, 6.0).params(), linked.at(80.0, 6.0).params())
-    # tampered arrays
-    data = bytearray(z.read_bytes())
-    data[-20] ^= 0xFF
-    z.write_bytes(bytes(data))
+    assert back.dt == linked.dt
+    assert back.output_names == linked.output_names
+    # one changed byte anywhere: refused before parsing
+    blob = bytearray(f.read_bytes())
+    blob[len(blob) // 2] ^= 0x01
+    (tmp_path / "t.sdm").write_bytes(bytes(blob))
     with pytest.raises(DataError, match="SHA-256"):
-        LinkedModel.load(j)
-    # malformed / wrong schema
-    (tmp_path / "bad.json").write_text("{not json")
-    with pytest.raises(DataError, match="not valid JSON"):
-        LinkedModel.load(tmp_path / "bad.json")
-    doc = json.loads(j.read_text())
-    doc["schema"] = "other/9"
-    (tmp_path / "other.json").write_text(json.dumps(doc))
-    with pytest.raises(DataError, match="must have schema"):
-        LinkedModel.load(tmp_path / "other.json")
+        LinkedModel.load(tmp_path / "t.sdm")
+    (tmp_path / "bad.sdm").write_text("{not json")
+    with pytest.raises(DataError, match="not an ssme-detect artefact"):
+        LinkedModel.load(tmp_path / "bad.sdm")
     with pytest.raises(DataError, match="does not exist"):
-        LinkedModel.load(tmp_path / "missing.json")
+        LinkedModel.load(tmp_path / "missing.sdm")
+    with pytest.raises(ConfigError, match=r"\.sdm"):
+        linked.save(tmp_path / "m.json")  # the old format's suffix

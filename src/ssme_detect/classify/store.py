@@ -1,22 +1,24 @@
-"""Saving and loading a fitted :class:`TwoLevelClassifier`: JSON plus safetensors.
+"""Saving and loading a fitted :class:`TwoLevelClassifier`: one verified artefact file.
 
-:func:`save_classifier` writes two files beside each other, each atomically (a
-temporary file in the same folder moved into place with :func:`os.replace`, through
-:func:`ssme_detect.fileio.atomic_write`):
+:func:`save_classifier` writes one artefact (:mod:`ssme_detect.artefact`, suffix ``.sdm``),
+atomically:
 
-- ``<name>.safetensors``: the state dict of every network (weights, biases, input mean
-  and scale), tensors named ``"<network>.<entry>"`` such as ``"pc-opov.w1"``;
-- ``<name>.json``: schema version, package version, hyper-parameters, training
-  severities, network shapes and input scales, training reports, and the SHA-256 of the
-  tensors file, so a tensors file changed or taken from another model is refused.
+- its arrays are the state dict of every network (weights, biases, input mean and
+  scale), named ``"<network>.<entry>"`` such as ``"pc-opov.w1"``;
+- its JSON document holds the schema version, package version, hyper-parameters,
+  training severities, network shapes and input scales, and the training reports.
 
-Nothing is pickled: safetensors holds raw little-endian arrays behind a JSON header.
+The SHA-256 in the file's header covers every byte, the document included, and is
+checked before anything is parsed. Nothing is pickled: the payload is safetensors, raw
+little-endian arrays behind a JSON header.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 from ..errors import ConfigError, DataError
 from ._bundle import network_from, network_spec, read_bundle, write_bundle
@@ -25,20 +27,20 @@ from .levels import NETWORK_NAMES
 from .training import TrainReport
 from .two_level import TwoLevelClassifier
 
-__all__ = ["SCHEMA", "load_classifier", "save_classifier"]
+__all__ = ["SCHEMA", "classifier_from", "load_classifier", "save_classifier"]
 
-SCHEMA = "ssme-detect/classifier/1"
+SCHEMA = "ssme-detect/classifier/2"
 
 _TUPLE_PARAMS = ("severities_opov", "severities_fpov")
 
 
-def save_classifier(clf: TwoLevelClassifier, path: str | Path) -> tuple[Path, Path]:
-    """Save a fitted classifier as ``path`` (JSON) and ``<stem>.safetensors`` beside it.
+def save_classifier(clf: TwoLevelClassifier, path: str | Path) -> Path:
+    """Save a fitted classifier as one artefact file (suffix ``.sdm``), atomically.
 
     Returns
     -------
-    (Path, Path)
-        The JSON file and the tensors file.
+    Path
+        The file written.
     """
     if not isinstance(clf, TwoLevelClassifier) or not hasattr(clf, "networks_"):
         raise ConfigError(f"clf must be a fitted TwoLevelClassifier; got {type(clf).__name__}")
@@ -66,29 +68,46 @@ def load_classifier(path: str | Path, *, device: str = "cpu") -> TwoLevelClassif
     Parameters
     ----------
     path
-        The JSON file.
+        The artefact file.
     device
         Where the networks are placed ("cpu" or "cuda"), whatever device they were
         trained on; it becomes the loaded classifier's ``device`` parameter.
     """
+    check_device(device)
+    doc, arrays = read_bundle(path, SCHEMA)
+    return classifier_from(doc, arrays, repr(str(path)), device=device)
+
+
+def classifier_from(
+    doc: dict[str, Any], tensors: Mapping[str, Any], where: str, *, device: str = "cpu"
+) -> TwoLevelClassifier:
+    """The classifier a verified document and its tensors describe (DataError if not)."""
     dev = check_device(device)
-    p = Path(path)
-    doc, tensors = read_bundle(p, SCHEMA)
     try:
         params = dict(doc["params"])
         specs = {name: doc["networks"][name] for name in NETWORK_NAMES}
     except (KeyError, TypeError, ValueError) as exc:
-        raise DataError(f"model file {str(p)!r} lacks or mangles the entry {exc}") from None
-
+        raise DataError(f"{where} lacks or mangles the entry {exc}") from None
     for key in _TUPLE_PARAMS:
-        if key in params:
+        if isinstance(params.get(key), list):
             params[key] = tuple(params[key])
     params["device"] = device
     try:
         clf = TwoLevelClassifier(**params)
         networks = {name: network_from(name, specs[name], tensors) for name in NETWORK_NAMES}
         reports = {name: TrainReport(**specs[name]["training"]) for name in NETWORK_NAMES}
+        clf._set_fitted({name: net.to(dev) for name, net in networks.items()}, reports)
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
-        raise DataError(f"model file {str(p)!r} does not describe a classifier: {exc}") from None
-    clf._set_fitted({name: net.to(dev) for name, net in networks.items()}, reports)
+        raise DataError(f"{where} does not describe a classifier: {exc}") from None
+    n_in = {net.n_inputs for net in networks.values()}
+    sizes_ok = all(
+        networks[f"{c}-{v}"].n_outputs == len(clf.severities_[v])
+        for c in ("pc", "mr")
+        for v in ("opov", "fpov")
+    ) and all(networks[c].n_outputs == 2 for c in ("pc", "mr"))
+    if len(n_in) != 1 or not sizes_ok:
+        raise DataError(
+            f"{where} does not describe a classifier: its networks' sizes do not match "
+            "each other or its training severities"
+        )
     return clf

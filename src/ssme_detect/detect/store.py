@@ -1,21 +1,21 @@
-"""Saving and loading calibrated detectors: JSON plus arrays, never pickle.
+"""Saving and loading calibrated detectors: one verified artefact file, never pickle.
 
-:func:`save_detector` writes ``<name>.json`` (schema version, detector kind, scalar
-settings, SHA-256 of the arrays) and ``<name>.npz`` beside it (covariances, shifts,
-signatures); :func:`load_detector` rebuilds the detector and refuses a malformed or
-tampered file.
+:func:`save_detector` writes one artefact (:mod:`ssme_detect.artefact`, suffix ``.sdm``):
+the detector kind and its scalar settings as the JSON document, covariances, shifts and
+signatures as arrays, the whole file covered by its SHA-256. :func:`load_detector`
+verifies every byte, then rebuilds the detector, and refuses a damaged, foreign or
+malformed file with a :class:`~ssme_detect.errors.DataError`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..artefact import Fields, read_artefact, write_artefact
 from ..errors import ConfigError, DataError
-from ..fileio import load_json_arrays, save_json_arrays
 from .base import SequentialDetector
 from .cusum import CUSUM
 from .gaussian import GaussianShift
@@ -23,9 +23,9 @@ from .glr import GLR
 from .sprt import SPRT
 from .threshold import NPThreshold
 
-__all__ = ["SCHEMA", "load_detector", "save_detector"]
+__all__ = ["SCHEMA", "detector_from", "load_detector", "save_detector"]
 
-SCHEMA = "ssme-detect/detector/1"
+SCHEMA = "ssme-detect/detector/2"
 
 
 def _describe(det: SequentialDetector) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -65,49 +65,70 @@ def _describe(det: SequentialDetector) -> tuple[dict[str, Any], dict[str, np.nda
     raise ConfigError(f"cannot save a detector of type {type(det).__name__}")
 
 
-_BUILD: dict[str, Callable[[dict[str, Any], dict[str, np.ndarray]], SequentialDetector]] = {
-    "cusum": lambda d, a: CUSUM(
-        GaussianShift(a["nu"], a["cov"]),
-        float(d["h"]),
-        two_sided=bool(d["two_sided"]),
-        restart=bool(d["restart"]),
-    ),
-    "sprt": lambda d, a: SPRT(
-        GaussianShift(a["nu"], a["cov"]),
-        float(d["alpha"]),
-        float(d["beta"]),
-        two_sided=bool(d["two_sided"]),
-        restart=bool(d["restart"]),
-        upper=float(d["upper"]) if "upper" in d else None,
-    ),
-    "np": lambda d, a: NPThreshold(
-        a["cov"], float(d["alpha"]), mode=str(d["mode"]), threshold=a["threshold"]
-    ),
-    "glr": lambda d, a: GLR(
-        a["cov"],
-        float(d["threshold"]),
-        window=int(d["window"]),
-        signature=a["signature"],
-        restart=bool(d["restart"]),
-    ),
-}
+def _shift(f: Fields) -> GaussianShift:
+    return GaussianShift(f.array("nu", ndim=1), f.array("cov", ndim=2))
 
 
-def save_detector(det: SequentialDetector, path: str | Path) -> tuple[Path, Path]:
-    """Write a calibrated detector to ``path`` (``.json``) and the arrays beside it."""
+_KINDS = ("cusum", "sprt", "np", "glr")
+
+
+def _build(f: Fields) -> SequentialDetector:
+    kind = f.value("kind", str, lambda k: k in _KINDS, expected=f"one of {list(_KINDS)}")
+    flag = lambda key: f.value(key, bool)  # noqa: E731
+    num = lambda key: f.value(key, float)  # noqa: E731
+    if kind == "cusum":
+        return CUSUM(_shift(f), num("h"), two_sided=flag("two_sided"), restart=flag("restart"))
+    if kind == "sprt":
+        upper = num("upper") if f.doc.get("upper") is not None else None
+        return SPRT(
+            _shift(f),
+            num("alpha"),
+            num("beta"),
+            two_sided=flag("two_sided"),
+            restart=flag("restart"),
+            upper=upper,
+        )
+    if kind == "np":
+        return NPThreshold(
+            f.array("cov", ndim=2),
+            num("alpha"),
+            mode=f.value("mode", str),
+            threshold=f.array("threshold"),
+        )
+    return GLR(
+        f.array("cov", ndim=2),
+        num("threshold"),
+        window=f.value("window", int, lambda w: w >= 1, expected="an integer >= 1"),
+        signature=f.array("signature", ndim=3),
+        restart=flag("restart"),
+    )
+
+
+def save_detector(det: SequentialDetector, path: str | Path) -> Path:
+    """Write a calibrated detector to one artefact file (suffix ``.sdm``), atomically.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     doc, arrays = _describe(det)
-    return save_json_arrays(path, {"schema": SCHEMA, **doc}, arrays)
+    return write_artefact(
+        path, SCHEMA, doc, {k: np.asarray(v, dtype=np.float64) for k, v in arrays.items()}
+    )
 
 
 def load_detector(path: str | Path) -> SequentialDetector:
-    """Read a detector written by :func:`save_detector`."""
-    doc, arrays = load_json_arrays(path, SCHEMA)
-    kind = doc.get("kind")
-    if kind not in _BUILD:
-        raise DataError(f"detector file {str(path)!r} has unknown kind {kind!r}")
+    """Read a detector written by :func:`save_detector`; DataError on anything amiss."""
+    doc, arrays = read_artefact(path, SCHEMA)
+    return detector_from(doc, arrays, repr(str(path)))
+
+
+def detector_from(
+    doc: dict[str, Any], arrays: dict[str, np.ndarray], where: str
+) -> SequentialDetector:
+    """The detector a verified document and its arrays describe (DataError if invalid)."""
     try:
-        return _BUILD[kind](doc, {k: np.asarray(v, dtype=np.float64) for k, v in arrays.items()})
-    except KeyError as exc:
-        raise DataError(f"detector file {str(path)!r} lacks {exc}") from None
+        return _build(Fields(doc, arrays, where))
     except ConfigError as exc:
-        raise DataError(f"detector file {str(path)!r} holds an invalid detector: {exc}") from None
+        raise DataError(f"{where} holds an invalid detector: {exc}") from None

@@ -19,8 +19,9 @@ does not contaminate.
 A :class:`LinkedModel` evaluated at one operating point is an
 :class:`~ssme_detect.ident.alpha.AlphaModel`; evaluated along a schedule it gives the
 residual generators (:mod:`ssme_detect.residuals`) their matrices at every sample.
-Saved models are JSON (``<name>.json``: structure, terms, diagnostics, schema version,
-SHA-256 of the arrays) plus the coefficient arrays beside it (``<name>.npz``).
+A saved model is one artefact file (:mod:`ssme_detect.artefact`, suffix ``.sdm``): the
+structure, names, sample interval and diagnostics as its JSON document, the coefficient
+arrays as its tensors, every byte verified on loading.
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import real_array
 from ..errors import ConfigError, DataError, describe
-from ..fileio import load_json_arrays, save_json_arrays
 from .alpha import AlphaModel, AlphaStructure
 from .fit import AlphaFit
 from .schedule import ScheduledMatrices
@@ -48,7 +49,7 @@ __all__ = [
     "link_point_models",
 ]
 
-SCHEMA = "ssme-detect/linked-model/1"
+SCHEMA = "ssme-detect/linked-model/2"
 
 
 class ExtrapolationWarning(UserWarning):
@@ -201,7 +202,13 @@ class LinkedModel:
 
     def at(self, *schedule: float) -> AlphaModel:
         """The point model at one operating point, e.g. ``at(power_pct, mr)``."""
-        q = self.quantities(np.asarray(schedule, dtype=np.float64))
+        r = real_array("schedule", schedule)
+        if r.shape != (len(self.schedule_names),) or not bool(np.all(np.isfinite(r))):
+            raise ConfigError(
+                f"at() takes the {len(self.schedule_names)} schedule values "
+                f"({', '.join(self.schedule_names)}) as finite numbers; got {describe(schedule)}"
+            )
+        q = self.quantities(r)
         st = self.structure
         k_par = st.n_params
         return AlphaModel.from_params(
@@ -209,10 +216,8 @@ class LinkedModel:
         )
 
     # -- files ------------------------------------------------------------------------
-    def save(self, path: str | Path) -> tuple[Path, Path]:
-        """Write ``<path>`` (JSON) and the arrays beside it (``.npz``), atomically."""
+    def _parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         doc = {
-            "schema": SCHEMA,
             "structure": {"indices": list(self.structure.indices), "n_inputs": self.structure.m},
             "dt": self.dt,
             "schedule_names": list(self.schedule_names),
@@ -223,39 +228,95 @@ class LinkedModel:
         arrays = {
             "center": self.center,
             "scale": self.scale,
-            "exponents": self.exponents,
+            "exponents": np.asarray(self.exponents, dtype=np.int64),
             "coef": self.coef,
             "hull_lo": self.hull_lo,
             "hull_hi": self.hull_hi,
         }
-        return save_json_arrays(path, doc, arrays)
+        return doc, arrays
+
+    def to_bytes(self) -> bytes:
+        """The model as the bytes of an artefact (what :meth:`save` writes)."""
+        from ..artefact import encode_artefact
+
+        doc, arrays = self._parts()
+        return encode_artefact(SCHEMA, doc, arrays)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model to one artefact file (suffix ``.sdm``), atomically.
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
+        from ..artefact import write_artefact
+
+        doc, arrays = self._parts()
+        return write_artefact(path, SCHEMA, doc, arrays)
+
+    @classmethod
+    def from_bytes(cls, blob: bytes, *, where: str = "linked model") -> LinkedModel:
+        """The model in an artefact's bytes, verified (see :func:`load`)."""
+        from ..artefact import Fields, decode_artefact
+
+        doc, arrays = decode_artefact(blob, SCHEMA, where=where)
+        return cls._from_fields(Fields(doc, arrays, where))
 
     @classmethod
     def load(cls, path: str | Path) -> LinkedModel:
-        """Read a model written by :meth:`save`; refuse a malformed or tampered file."""
-        doc, arr = load_json_arrays(path, SCHEMA)
+        """Read a model written by :meth:`save`.
+
+        Every byte is verified against the file's SHA-256 before anything is parsed, and
+        every field is checked; a file of the 0.1 two-file format is refused with a
+        message that says how to re-create or convert it.
+
+        Raises
+        ------
+        DataError
+            For a missing, damaged, foreign or malformed file.
+        """
+        from ..artefact import Fields, read_artefact
+
+        doc, arrays = read_artefact(path, SCHEMA)
+        return cls._from_fields(Fields(doc, arrays, repr(str(path))))
+
+    @classmethod
+    def _from_fields(cls, f: Any) -> LinkedModel:
+        n_in = f.value("structure.n_inputs", int, lambda v: v >= 1, expected="an integer >= 1")
+        raw = f.raw("structure.indices", list)
+        if not raw or not all(isinstance(i, int) and not isinstance(i, bool) and 1 <= i <= 64
+                              for i in raw):  # fmt: skip
+            raise DataError(f"{f.where}: entry 'structure.indices' must be a list of integers "
+                            f"in [1, 64]; got {describe(raw)}")  # fmt: skip
         try:
-            st = AlphaStructure(
-                tuple(int(i) for i in doc["structure"]["indices"]),
-                int(doc["structure"]["n_inputs"]),
-            )
-            model = cls(
-                structure=st,
-                dt=float(doc["dt"]),
-                schedule_names=tuple(str(s) for s in doc["schedule_names"]),
-                input_names=tuple(str(s) for s in doc["input_names"]),
-                output_names=tuple(str(s) for s in doc["output_names"]),
-                center=np.asarray(arr["center"], dtype=np.float64),
-                scale=np.asarray(arr["scale"], dtype=np.float64),
-                exponents=np.asarray(arr["exponents"]).astype(int),
-                coef=np.asarray(arr["coef"], dtype=np.float64),
-                hull_lo=np.asarray(arr["hull_lo"], dtype=np.float64),
-                hull_hi=np.asarray(arr["hull_hi"], dtype=np.float64),
-                diagnostics=tuple(doc.get("diagnostics", [])),
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise DataError(f"model file {str(path)!r} is malformed: {exc!r}") from None
-        model._validate()
+            st = AlphaStructure(tuple(raw), n_in)
+        except ConfigError as exc:
+            raise DataError(f"{f.where}: the structure is invalid: {exc}") from None
+        diagnostics = f.raw("diagnostics", list)
+        if not all(isinstance(d, dict) for d in diagnostics):
+            raise DataError(f"{f.where}: entry 'diagnostics' must be a list of objects")
+        k = len(f.strings("schedule_names"))
+        model = cls(
+            structure=st,
+            dt=f.value("dt", float, lambda v: v > 0, expected="a sample interval > 0 s"),
+            schedule_names=f.strings("schedule_names"),
+            input_names=f.strings("input_names", st.m),
+            output_names=f.strings("output_names", st.p),
+            center=f.array("center", shape=(k,)),
+            scale=f.array("scale", shape=(k,)),
+            exponents=f.array("exponents", shape=(None, k), dtype="int64"),
+            coef=f.array("coef", ndim=2),
+            hull_lo=f.array("hull_lo", shape=(k,)),
+            hull_hi=f.array("hull_hi", shape=(k,)),
+            diagnostics=tuple(diagnostics),
+        )
+        try:
+            model._validate()
+        except DataError as exc:
+            raise DataError(f"{f.where}: {exc}") from None
+        if np.any(model.exponents < 0) or np.any(model.hull_hi < model.hull_lo):
+            raise DataError(f"{f.where}: negative exponents or an empty hull")
         return model
 
     def _validate(self) -> None:
@@ -302,7 +363,7 @@ def link_point_models(
         each quantity are chosen by forward selection on PRESS, at most ``n_points - 3``.
     """
     if basis not in ("total", "tensor"):
-        raise ConfigError(f"basis must be 'total' or 'tensor'; got {basis!r}")
+        raise ConfigError(f"basis must be 'total' or 'tensor'; got {describe(basis)}")
     if len(points) != len(fits) or len(points) < 3:
         raise ConfigError(
             f"points and fits must have the same length >= 3; got {len(points)} and {len(fits)}"
