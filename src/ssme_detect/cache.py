@@ -1,8 +1,15 @@
 """An on-disk cache for expensive results that later commands reuse (the linked model).
 
 The cache lives in ``$SSME_DETECT_CACHE`` or, by default, ``~/.cache/ssme-detect``.
-Entries are keyed by a hash of the settings that produced them and the package version,
-so a change of either misses the cache instead of returning a stale result.
+Entries are artefact files (:mod:`ssme_detect.artefact`: one file each, written
+atomically, every byte verified when read), keyed by a hash of the settings that produced
+them and of the code that did (:func:`~ssme_detect.fingerprint.code_fingerprint`), so a
+change of either misses the cache instead of returning a stale result. A damaged entry is
+made again and replaced; so is a damaged shipped file (from the cache, or built).
+
+Results the package ships (:data:`SHIPPED`, made by ``scripts/make_shipped_models.py``) are
+keyed the same way and looked up first: they are used only while the code and settings
+are those they were made with.
 """
 
 from __future__ import annotations
@@ -10,14 +17,20 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
-from ._version import __version__
+from .errors import ConfigError, DataError
 from .fileio import config_hash
+from .fingerprint import code_fingerprint
 
-__all__ = ["cache_dir", "cache_key"]
+__all__ = ["SHIPPED", "cache_dir", "cache_key", "cached"]
+
+SHIPPED = Path(__file__).resolve().parent / "shipped"
+"""Folder of the results shipped with the package."""
+
+T = TypeVar("T")
 
 
 def cache_dir() -> Path:
@@ -41,6 +54,61 @@ def cache_dir() -> Path:
     raise OSError(f"no writable cache folder among {[str(c) for c in candidates]}")
 
 
-def cache_key(kind: str, settings: Mapping[str, Any]) -> str:
-    """File-name-safe key for ``kind`` produced with ``settings`` by this version."""
-    return f"{kind}-{config_hash({'version': __version__, **settings})}"
+def cache_key(kind: str, settings: Mapping[str, Any], *, code: str) -> str:
+    """File-name-safe key for ``kind`` made with ``settings`` by the code of module ``code``."""
+    return f"{kind}-{config_hash({'code': code_fingerprint(code), **settings})}"
+
+
+def cached(
+    kind: str,
+    settings: Mapping[str, Any],
+    *,
+    code: str,
+    build: Callable[[], T],
+    load: Callable[[Path], T],
+    save: Callable[[T, Path], object],
+    say: Callable[[str], None] | None = None,
+) -> T:
+    """The result ``kind`` of ``settings``: shipped, cached, or built and cached.
+
+    Parameters
+    ----------
+    kind, settings, code
+        What the key is made of (:func:`cache_key`).
+    build
+        Makes the result when neither a shipped nor a cached one exists.
+    load, save
+        Read and write one artefact file.
+    say
+        Told where the result came from.
+    """
+    tell = say or (lambda _m: None)
+    key = cache_key(kind, settings, code=code)
+    name = f"{key}.sdm"
+    shipped = SHIPPED / name
+    if shipped.is_file():
+        try:
+            out = load(shipped)
+        except DataError as exc:  # a damaged installation: fall back on the cache
+            tell(f"{kind}: the shipped file is damaged ({exc}); using the cache instead")
+        else:
+            tell(f"{kind}: shipped with the package ({shipped.name})")
+            return out
+    path: Path | None = None
+    with contextlib.suppress(OSError):
+        path = cache_dir() / name
+    if path is not None and path.is_file():
+        try:
+            out = load(path)
+        except DataError as exc:
+            tell(f"{kind}: the cache entry is damaged ({exc}); making it again")
+        else:
+            tell(f"{kind}: from the cache ({path})")
+            return out
+    result = build()
+    if path is not None:
+        try:
+            save(result, path)
+        except (OSError, ConfigError) as exc:  # the cache is a convenience: never lose the result
+            tell(f"{kind}: could not write the cache ({exc})")
+    return result

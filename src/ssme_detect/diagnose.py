@@ -70,7 +70,7 @@ class DiagnoserSettings:
         if not self.duration >= 14.0:
             raise ConfigError(
                 "duration must be at least 14 s (onsets up to 4 s, detection, and the 8 s "
-                f"window); got {self.duration!r}"
+                f"window); got {describe(self.duration)}"
             )
         if "seed" in self.diagnoser:
             raise ConfigError("diagnoser must not hold 'seed': the settings' seed is used")
@@ -174,34 +174,36 @@ def default_diagnoser(
     *,
     progress: Callable[[str], None] | None = None,
 ) -> FaultDiagnoser:
-    """The diagnoser of ``settings`` on the default linked model: cached, or trained.
+    """The diagnoser of ``settings`` on the default linked model: shipped, cached, or trained.
 
     Trained once (a few minutes of simulation) and kept in the cache folder
-    (:func:`~ssme_detect.cache.cache_dir`), keyed by the settings, the identification
-    defaults and the package version; a missing or unreadable entry is trained again.
+    (:func:`~ssme_detect.cache.cached`), keyed by the settings, the identification
+    defaults and the code that trains it; the default one ships with the package.
     """
-    import contextlib
     import dataclasses
     import warnings
 
-    from .cache import cache_dir, cache_key
+    from .cache import cached
     from .classify.diagnoser_store import load_diagnoser, save_diagnoser
-    from .errors import DataError
     from .ident.linked import ExtrapolationWarning
     from .identification import IdentificationSettings
     from .pipeline import default_linked_model
 
     s = settings if settings is not None else DiagnoserSettings()
+    if not isinstance(s, DiagnoserSettings):
+        raise ConfigError(f"settings must be a DiagnoserSettings; got {describe(settings)}")
     key = {"diagnoser": dataclasses.asdict(s), "ident": IdentificationSettings().to_dict()}
-    path = cache_dir() / (cache_key("diagnoser", key) + ".json")
-    if path.exists():
-        try:
-            return load_diagnoser(path)
-        except (DataError, OSError, ValueError):
-            pass  # stale or damaged: train again
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ExtrapolationWarning)
-        diag, _, _ = train_diagnoser(default_linked_model(progress=progress), s, progress=progress)
-    with contextlib.suppress(OSError):  # the cache is a convenience
-        save_diagnoser(diag, path)
-    return diag
+
+    def build() -> FaultDiagnoser:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            linked = default_linked_model(progress=progress)
+            diag, _, _ = train_diagnoser(linked, s, progress=progress)
+        return diag
+
+    return cached("diagnoser", key, code=DIAGNOSER_CODE, build=build, load=load_diagnoser,
+                  save=save_diagnoser, say=progress)  # fmt: skip
+
+
+DIAGNOSER_CODE = "ssme_detect.diagnose"
+"""The module whose code (and what it imports) keys the diagnoser's cache entries."""

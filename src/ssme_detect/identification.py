@@ -30,7 +30,7 @@ import numpy as np
 from .data import Run
 from .engine import EngineModel, RequestProfile, SSMEPlant, paper_profile, simulate, trim
 from .engine.plant import PAPER_OUTPUTS
-from .errors import ConfigError
+from .errors import ConfigError, describe
 from .ident.excitation import prbs
 from .ident.fit import AlphaFit, IndexSelection, fit_alpha, select_indices
 from .ident.global_linear import GlobalLinearModel, fit_n4sid, nrmse, select_order_cv
@@ -43,6 +43,7 @@ __all__ = [
     "ProfileEvaluation",
     "command_deviation_from_trim",
     "evaluate_on_profile",
+    "identify_linked",
     "identify_ssme",
     "validation_profile",
 ]
@@ -108,7 +109,7 @@ class IdentificationSettings:
         if self.indices is not None and len(self.indices) != len(PAPER_OUTPUTS):
             raise ConfigError(
                 f"indices must give one observability index per output ({len(PAPER_OUTPUTS)});"
-                f" got {self.indices!r}"
+                f" got {describe(self.indices)}"
             )
 
     def to_dict(self) -> dict[str, Any]:
@@ -212,16 +213,22 @@ def evaluate_on_profile(
     return ProfileEvaluation(run.t_s, y, u, r, y_model, y_filter, y_global, named)
 
 
-def identify_ssme(
-    settings: IdentificationSettings | None = None,
-    model: EngineModel | None = None,
-    progress: Callable[[str], None] | None = None,
-) -> IdentificationResult:
-    """Identify the point models and the linked model of the SSME and validate them."""
-    s = settings or IdentificationSettings()
-    eng = model or EngineModel()
-    say = progress or (lambda _msg: None)
+@dataclass(frozen=True, eq=False)
+class _Stage:
+    points: tuple[OperatingPoint, ...]
+    u: np.ndarray
+    y: np.ndarray
+    selection: Any
+    indices: tuple[int, ...]
+    ridge: float
+    ridge_scores: Any
+    fits: tuple[AlphaFit, ...]
+    linked: LinkedModel
 
+
+def _experiments_and_link(
+    s: IdentificationSettings, eng: EngineModel, say: Callable[[str], None]
+) -> _Stage:
     say("trimming the operating points")
     grid = _grid(s)
     trims = [trim(eng, p, m) for p, m in grid]
@@ -247,10 +254,42 @@ def identify_ssme(
     du = u - np.stack([pt.u0 for pt in points])[:, None, :]
     dy = y - np.stack([pt.y0 for pt in points])[:, None, :]
     selection = select_indices(du, dy, max_index=s.max_index, dt=s.dt)
-    indices = s.indices if s.indices is not None else selection.best
+    indices = tuple(s.indices if s.indices is not None else selection.best)
 
     say(f"identifying and linking {len(points)} point models with indices {indices}")
     ridge, ridge_scores, fits, linked = _identify_and_link(u, y, points, indices, s, eng)
+    return _Stage(points, u, y, selection, indices, ridge, ridge_scores, tuple(fits), linked)
+
+
+def identify_linked(
+    settings: IdentificationSettings | None = None,
+    model: EngineModel | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> LinkedModel:
+    """The linked model of :func:`identify_ssme`, without its baseline and validation.
+
+    The same experiments, indices, point models and link (the model is identical), less
+    the N4SID baseline, the validation profile and the comparison of indices, which take
+    more than half of :func:`identify_ssme`'s time and which the model does not use.
+    """
+    s = settings or IdentificationSettings()
+    return _experiments_and_link(s, model or EngineModel(), progress or (lambda _m: None)).linked
+
+
+def identify_ssme(
+    settings: IdentificationSettings | None = None,
+    model: EngineModel | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> IdentificationResult:
+    """Identify the point models and the linked model of the SSME and validate them."""
+    s = settings or IdentificationSettings()
+    eng = model or EngineModel()
+    say = progress or (lambda _msg: None)
+    st = _experiments_and_link(s, eng, say)
+    u, y, points, indices = st.u, st.y, st.points, st.indices
+    selection, ridge, ridge_scores, fits, linked = (
+        st.selection, st.ridge, st.ridge_scores, st.fits, st.linked
+    )  # fmt: skip
 
     say("fitting the global linear (N4SID) baseline")
     rec_u = list(u)

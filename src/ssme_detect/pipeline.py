@@ -14,7 +14,6 @@ ratio of the run's profile:
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import cast
@@ -30,7 +29,16 @@ from .ident.linked import LinkedModel
 from .identification import INPUTS, IdentificationSettings
 from .residuals import StateSpaceModel, StateVariableFilter
 
-__all__ = ["EngineResiduals", "default_linked_model", "engine_residuals", "schedule_of"]
+__all__ = [
+    "LINKED_CODE",
+    "EngineResiduals",
+    "default_linked_model",
+    "engine_residuals",
+    "schedule_of",
+]
+
+LINKED_CODE = "ssme_detect.identification"
+"""The module whose code (and what it imports) keys the linked model's cache entries."""
 
 
 def default_linked_model(
@@ -38,26 +46,24 @@ def default_linked_model(
     *,
     progress: Callable[[str], None] | None = None,
 ) -> LinkedModel:
-    """The linked model for ``settings`` (the defaults if None): cached, or identified.
+    """The linked model for ``settings`` (the defaults if None): shipped, cached, or identified.
 
-    The cache entry is the one ``ssme-detect identify`` writes (keyed by the settings
-    and the package version); a missing or unreadable entry is rebuilt.
+    Keyed by the settings and the code of the identification
+    (:func:`~ssme_detect.cache.cached`); the default one ships with the package. The
+    entry is the same one ``ssme-detect identify`` writes.
     """
-    from .cache import cache_dir, cache_key
+    from .cache import cached
     from .engine import EngineModel
-    from .identification import identify_ssme
+    from .identification import identify_linked
 
-    settings = settings if settings is not None else IdentificationSettings()
-    path = cache_dir() / (cache_key("linked", settings.to_dict()) + ".json")
-    if path.exists():
-        try:
-            return LinkedModel.load(path)
-        except (DataError, OSError, ValueError):
-            pass  # stale or damaged: identify again
-    res = identify_ssme(settings, EngineModel(), progress=progress)
-    with contextlib.suppress(OSError):  # the cache is a convenience
-        res.linked.save(path)
-    return res.linked
+    s = settings if settings is not None else IdentificationSettings()
+    if not isinstance(s, IdentificationSettings):
+        raise ConfigError(f"settings must be an IdentificationSettings; got {describe(settings)}")
+    return cached(
+        "linked", s.to_dict(), code=LINKED_CODE,
+        build=lambda: identify_linked(s, EngineModel(), progress=progress),
+        load=LinkedModel.load, save=lambda m, p: m.save(p), say=progress,
+    )  # fmt: skip
 
 
 def schedule_of(profile: RequestProfile | CommandHistory, t_s: np.ndarray) -> np.ndarray:
@@ -90,7 +96,7 @@ class EngineResiduals:
     def channel(self, name: str) -> int:
         """Index of output ``name``."""
         if name not in self.outputs:
-            raise ConfigError(f"name must be one of {list(self.outputs)}; got {name!r}")
+            raise ConfigError(f"name must be one of {list(self.outputs)}; got {describe(name)}")
         return self.outputs.index(name)
 
 
