@@ -335,10 +335,11 @@ def test_version(capsys: pytest.CaptureFixture[str]) -> None:
 @pytest.mark.parametrize(
     ("args", "match"),
     [
-        (["--out", "model.txt"], "--out must end in .json"),
-        (["--out", "model.json", "--indices", "0,1,1,1"], "--indices must be integers >= 1"),
-        (["--out", "model.json", "--indices", "one"], "--indices must be 'auto'"),
-        (["--out", "missing-dir/model.json"], "does not exist"),
+        (["--out", "model.json"], "ending in .sdm"),
+        (["--out", "model.sdm", "--indices", "0,1,1,1"], "--indices must be integers >= 1"),
+        (["--out", "model.sdm", "--indices", "one"], "--indices must be 'auto'"),
+        (["--out", "model.sdm", "--json", "missing-dir/out.json"], "does not exist"),
+        (["--out", "model.sdm", "--figures", "model.sdm"], "are the same path"),
     ],
 )
 def test_identify_refuses_bad_arguments_before_any_work(

@@ -2,7 +2,9 @@
 
 Every file the package writes goes through :func:`atomic_write`: the content is written
 to a temporary file in the destination's folder and moved into place only once it is
-complete, so a failure never leaves a half-written file behind.
+complete, so a failure never leaves a half-written file behind. Inside a command's
+:class:`~ssme_detect.outputs.OutputPlan` the write is staged instead, and every output of
+the command appears together when it succeeds, or none does.
 
 JSON is strict: NaN and infinities become ``null`` (never the non-standard ``NaN``),
 numpy scalars and arrays become plain numbers and lists. :func:`provenance` gives the
@@ -28,11 +30,14 @@ from typing import IO, Any
 import numpy as np
 
 from ._version import __version__
-from .errors import ConfigError
+from .errors import ConfigError, describe
 
 __all__ = [
     "atomic_write",
+    "check_csv_header",
+    "check_path",
     "config_hash",
+    "ensure_folder",
     "load_json_arrays",
     "provenance",
     "save_json_arrays",
@@ -86,6 +91,53 @@ def provenance(
     }
 
 
+def check_path(name: str, value: Any) -> Path:
+    """``value`` as a Path, or ConfigError naming ``name`` unless it is a usable path.
+
+    A path is a ``str`` or :class:`os.PathLike`, not empty, with no NUL character.
+    """
+    if isinstance(value, bytes) or not isinstance(value, str | os.PathLike):
+        raise ConfigError(f"{name} must be a file path (str or Path); got {describe(value)}")
+    text = os.fspath(value)
+    if not isinstance(text, str) or text == "":
+        raise ConfigError(f"{name} must be a non-empty file path; got {describe(value)}")
+    if "\x00" in text:
+        raise ConfigError(f"{name} must not contain a NUL character; got {describe(text)}")
+    return Path(text)
+
+
+def check_csv_header(path: str | Path) -> None:
+    """Refuse a CSV file whose header names a column twice.
+
+    pandas would read the second ``pc_psia`` as ``pc_psia.1``, so a duplicate would pass
+    every later check under another name; the header is read here as it is written.
+
+    Raises
+    ------
+    DataError
+        Naming the file and the repeated columns.
+    """
+    import csv
+
+    from .errors import DataError
+
+    header: list[str] = []
+    try:
+        with open(path, newline="", encoding="utf-8", errors="replace") as fh:
+            for row in csv.reader(fh):
+                if any(cell.strip() for cell in row):  # pandas skips blank lines too
+                    header = row
+                    break
+    except csv.Error as exc:  # a header cell beyond the csv module's field limit, a NUL
+        raise DataError(f"{str(path)!r}: its header is not readable CSV ({exc})") from None
+    except OSError as exc:
+        raise DataError(f"{str(path)!r} cannot be read ({exc.strerror})") from None
+    names = [h.strip() for h in header]
+    dup = sorted({h for h in names if names.count(h) > 1})
+    if dup:
+        raise DataError(f"{str(path)!r} names the columns {dup} more than once in its header")
+
+
 def _target_mode(path: Path) -> int:
     try:
         return stat.S_IMODE(path.stat().st_mode)
@@ -100,7 +152,12 @@ def _temp_beside(path: Path, mode: str) -> Iterator[IO[Any]]:
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise ConfigError(f"output folder {str(parent)!r} does not exist (for {str(path)!r})")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot write {str(path)!r}: {exc.strerror or type(exc).__name__}"
+        ) from None
     try:
         with os.fdopen(fd, mode) as fh:
             yield fh
@@ -119,10 +176,47 @@ def _temp_beside(path: Path, mode: str) -> Iterator[IO[Any]]:
 def atomic_write(
     path: str | Path, write: Callable[[IO[Any]], object], *, binary: bool = False
 ) -> Path:
-    """Call ``write(fh)`` on a temporary file and move it to ``path`` when it succeeds."""
-    p = Path(path)
-    with _temp_beside(p, "wb" if binary else "w") as fh:
+    """Call ``write(fh)`` on a temporary file and move it to ``path`` when it succeeds.
+
+    Inside an :class:`~ssme_detect.outputs.OutputPlan` that declares ``path`` (or a folder
+    holding it), the file is staged and appears only when the plan commits.
+    """
+    from .outputs import active_plan
+
+    p = check_path("path", path)
+    plan = active_plan()
+    staged = plan.route(p) if plan is not None else None
+    if staged is None:
+        with _temp_beside(p, "wb" if binary else "w") as fh:
+            write(fh)
+        return p
+    with open(staged, "wb" if binary else "w") as fh:
         write(fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.chmod(staged, _target_mode(p))
+    return p
+
+
+def ensure_folder(path: str | Path) -> Path:
+    """Make the folder ``path`` (and its parents), or let the active plan make it.
+
+    Raises ConfigError when a file stands where a folder is wanted.
+    """
+    from .outputs import active_plan
+
+    p = check_path("path", path)
+    plan = active_plan()
+    if plan is not None and plan.folder(p):
+        return p
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ConfigError(f"{str(p)!r} is a file; expected a folder") from None
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot make the folder {str(p)!r}: {exc.strerror or type(exc).__name__}"
+        ) from None
     return p
 
 
@@ -135,80 +229,36 @@ def write_json(path: str | Path, payload: Mapping[str, Any]) -> Path:
 def save_json_arrays(
     path: str | Path, doc: Mapping[str, Any], arrays: Mapping[str, np.ndarray]
 ) -> tuple[Path, Path]:
-    """Save a model as ``<path>`` (JSON) and ``<path stem>.npz`` beside it, atomically.
+    """Deprecated: the two-file format of ssme-detect 0.1 (see :mod:`ssme_detect._legacy`).
 
-    The JSON records the arrays file's name and SHA-256, so :func:`load_json_arrays`
-    refuses arrays that were changed or belong to another model. Never pickle.
+    Use :func:`ssme_detect.artefact.write_artefact`; this name goes in 0.3.
     """
-    import hashlib
-    import io
+    import warnings
 
-    p = Path(path)
-    if p.suffix != ".json":
-        raise ConfigError(f"path must end in .json; got {str(p)!r}")
-    arrays_path = p.with_suffix(".npz")
-    buf = io.BytesIO()
-    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})  # type: ignore[arg-type]
-    blob = buf.getvalue()
-    full = {**doc, "arrays": arrays_path.name, "arrays_sha256": hashlib.sha256(blob).hexdigest()}
-    text = json.dumps(to_jsonable(full), indent=2, allow_nan=False)
-    atomic_write(arrays_path, lambda fh: fh.write(blob), binary=True)
-    atomic_write(p, lambda fh: fh.write(text + "\n"))
-    return p, arrays_path
+    from ._legacy import save_json_arrays as _save
 
-
-def read_hashed_pair(
-    path: str | Path, schema: str, entry: str
-) -> tuple[dict[str, Any], bytes, Path]:
-    """A JSON document of ``schema`` and the file beside it that it names and hashes.
-
-    The document holds ``entry`` (the side file's name) and ``<entry>_sha256``; the
-    side file's bytes are returned only if they match. Raises DataError for a missing
-    or malformed document, a missing side file, or a hash mismatch (a changed file, or
-    one that belongs to another model). Shared by every model format of the package
-    (:func:`load_json_arrays`, the classifiers' safetensors bundles).
-    """
-    import hashlib
-
-    from .errors import DataError
-
-    p = Path(path)
-    try:
-        doc = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise DataError(f"model file {str(p)!r} does not exist") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DataError(f"model file {str(p)!r} is not valid JSON: {exc}") from None
-    if not isinstance(doc, dict) or doc.get("schema") != schema:
-        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise DataError(f"model file {str(p)!r} must have schema {schema!r}; got {got!r}")
-    try:
-        side = p.parent / str(doc[entry])
-        expected = str(doc[f"{entry}_sha256"])
-    except KeyError as exc:
-        raise DataError(f"model file {str(p)!r} lacks the key {exc}") from None
-    try:
-        blob = side.read_bytes()
-    except FileNotFoundError:
-        raise DataError(f"{entry} file of {str(p)!r} is missing: {str(side)!r}") from None
-    if hashlib.sha256(blob).hexdigest() != expected:
-        raise DataError(
-            f"{entry} file {str(side)!r} does not match the SHA-256 recorded in "
-            f"{str(p)!r}: it was changed or belongs to another model"
-        )
-    return doc, blob, side
+    warnings.warn(
+        "save_json_arrays writes the 0.1 two-file format, whose JSON no digest covers; "
+        "use ssme_detect.artefact.write_artefact",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return _save(path, doc, arrays)
 
 
 def load_json_arrays(path: str | Path, schema: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Read what :func:`save_json_arrays` wrote; raise DataError on anything amiss."""
-    import io
+    """Deprecated: read the two-file format of ssme-detect 0.1 (its JSON is not verified).
 
-    from .errors import DataError
+    Use :func:`ssme_detect.artefact.read_artefact`; this name goes in 0.3.
+    """
+    import warnings
 
-    doc, blob, arrays_path = read_hashed_pair(path, schema, "arrays")
-    try:
-        with np.load(io.BytesIO(blob), allow_pickle=False) as z:
-            arrays = {k: np.asarray(z[k]) for k in z.files}
-    except ValueError as exc:
-        raise DataError(f"arrays file {str(arrays_path)!r} is unreadable: {exc}") from None
-    return doc, arrays
+    from ._legacy import load_json_arrays as _load
+
+    warnings.warn(
+        "load_json_arrays reads the 0.1 two-file format, whose JSON no digest covers; "
+        "use ssme_detect.artefact.read_artefact",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return _load(path, schema)

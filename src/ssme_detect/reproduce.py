@@ -35,6 +35,7 @@ from .classify import TwoLevelClassifier
 from .engine import parse_faults
 from .engine.simulate import Scenario, simulate_batch
 from .errors import ConfigError, describe
+from .fileio import ensure_folder
 from .ident.linked import LinkedModel
 from .pipeline import default_linked_model, engine_residuals
 
@@ -107,7 +108,9 @@ class PaperSettings:
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ConfigError(f"seed must be an integer >= 0; got {describe(self.seed)}")
         if self.test_noise not in ("default", "none"):
-            raise ConfigError(f"test_noise must be 'default' or 'none'; got {self.test_noise!r}")
+            raise ConfigError(
+                f"test_noise must be 'default' or 'none'; got {describe(self.test_noise)}"
+            )
         if not isinstance(self.n_interpolated, int) or self.n_interpolated < 1:
             raise ConfigError(
                 f"n_interpolated must be an integer >= 1; got {describe(self.n_interpolated)}"
@@ -202,9 +205,9 @@ def reproduce(
     s = settings if settings is not None else PaperSettings()
     say = progress or (lambda _m: None)
     out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    ensure_folder(out_dir)
     if linked is None:
-        say("linked model (cached, or identified once: ~30 s)")
+        say("linked model (shipped, cached, or identified once: ~30 s)")
         linked = default_linked_model(progress=say)
     say("training the paper's six networks on the six scenarios")
     paper, pc_train, mr_train = _train_paper(linked, s.seed)

@@ -130,6 +130,8 @@ def test_cli_refuses_a_file_as_report_folder(tmp_path: Path, capsys) -> None:  #
     f = tmp_path / "x"
     f.write_text("keep")
     assert main(["benchmark", "--report", str(f), "--json", str(tmp_path / "b.json")]) == 2
-    assert "--report must be a folder" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--report: " in err
+    assert "is a file; expected a folder" in err
     assert f.read_text() == "keep"
     assert not (tmp_path / "b.json").exists()

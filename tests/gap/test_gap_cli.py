@@ -82,7 +82,7 @@ def test_gap_refuses_bad_arguments(tmp_path: Path, capsys) -> None:  # type: ign
     good = ["gap", "--real", str(real), "--sim", str(sim), "--rename", "pc_kpa=pc_psia",
             "--units", "pc_psia=kPa:psia"]  # fmt: skip
     assert main([*good, "--region", "thrust"]) == 2
-    assert "region must be an output" in capsys.readouterr().err
+    assert "--region must be one of the --outputs" in capsys.readouterr().err
     short = tmp_path / "short"
     short.mkdir()
     for f in sorted(real.glob("*.csv")):
@@ -175,20 +175,44 @@ def test_gap_trials_cli_refuses_bad_input(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main(["gap-trials", "--n", "0"]) == 2
-    assert "n must be an integer >= 1; got 0" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "Invalid value for '--n'" in err
+    assert "(got '0')" in err
     f = tmp_path / "file"
     f.write_text("x")
     assert main(["gap-trials", "--n", "1", "--report", str(f)]) == 2
-    assert "--report must be a folder" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--report: " in err
+    assert "is a file; expected a folder" in err
 
 
 def test_gap_downstream_cli_refuses_bad_jobs(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["gap-downstream", "--jobs", "0"]) == 2
-    assert "--jobs must be -1 or an integer >= 1; got 0" in capsys.readouterr().err
+    assert "--jobs must be -1 (every core) or an integer >= 1; got 0" in capsys.readouterr().err
 
 
 def test_gap_cli_refuses_a_bad_leftover(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     real, sim = _write_pairs(tmp_path, None)
     rc = main(["gap", "--real", str(real), "--sim", str(sim), "--max-leftover", "0"])
     assert rc == 2
-    assert "max_leftover must be in (0, 1]; got 0.0" in capsys.readouterr().err
+    assert "--max-leftover must be in (0, 1]; got 0" in capsys.readouterr().err
+
+
+def test_progress_goes_to_stderr_and_quiet_silences_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # issue 16: progress mixed with the results on stdout, or no sign of life for minutes
+    real, sim = _write_pairs(tmp_path, None)
+    argv = ["gap", "--real", str(real), "--sim", str(sim), "--rename", "pc_kpa=pc_psia",
+            "--units", "pc_psia=kPa:psia"]  # fmt: skip
+    assert main(argv) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("Verdict: ")  # the Markdown report, and nothing else
+    assert "[" not in out.splitlines()[0]
+    for stage in ("reading the real runs", "where: channels", "which effect: fitting",
+                  "how much: held-out runs"):  # fmt: skip
+        assert stage in err, err
+    assert main([*argv, "--quiet"]) == 0
+    out_q, err_q = capsys.readouterr()
+    assert err_q == ""
+    assert out_q == out  # the same result, only without the progress

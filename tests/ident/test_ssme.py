@@ -24,7 +24,7 @@ from ssme_detect.ident.linked import LinkedModel
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
     d = tmp_path_factory.mktemp("identify")
-    rc = main(["identify", "--out", str(d / "model.json"), "--json", str(d / "out.json")])
+    rc = main(["identify", "--out", str(d / "model.sdm"), "--json", str(d / "out.json")])
     assert rc == 0
     return json.loads((d / "out.json").read_text()), d
 
@@ -36,9 +36,9 @@ def test_contract(run: tuple[dict[str, Any], Path]) -> None:
         assert set(out["nrmse"][kind]) == set(PAPER_OUTPUTS)
     assert len(out["indices"]) == 4
     assert out["provenance"]["config_hash"]
-    model = LinkedModel.load(d / "model.json")
+    model = LinkedModel.load(d / "model.sdm")
     assert model.structure.indices == tuple(out["indices"])
-    assert (d / "model.npz").is_file()
+    assert out["model_file"] == str(d / "model.sdm")
     assert all(Path(f).is_file() for f in out["figures"])
 
 

@@ -32,6 +32,7 @@ import numpy as np
 from ..engine.plant import PAPER_OUTPUTS
 from ..errors import ConfigError, describe
 from ..pipeline import default_linked_model
+from ..progress import TextReporter, active_reporter, reporting, track
 from .campaign import BenchCase, CampaignSettings
 from .detectors import DetectorDesign, design_detectors
 from .isolation import IsolationResult, isolation_benchmark
@@ -161,7 +162,9 @@ def _scheduler(scheduler: Any) -> Iterator[Any]:
         except ValueError:
             n = 0
         if n < 1:
-            raise ConfigError(f"scheduler 'local:N' needs N >= 1 workers; got {scheduler!r}")
+            raise ConfigError(
+                f"scheduler 'local:N' needs N >= 1 workers; got {describe(scheduler)}"
+            )
         with (
             LocalCluster(n_workers=n, threads_per_worker=1, dashboard_address=None) as cluster,
             Client(cluster) as client,
@@ -171,10 +174,21 @@ def _scheduler(scheduler: Any) -> Iterator[Any]:
         return
     if not scheduler.startswith("tcp://"):
         raise ConfigError(
-            f"scheduler must be 'local:N' or a 'tcp://host:port' address; got {scheduler!r}"
+            f"scheduler must be 'local:N' or a 'tcp://host:port' address; got {describe(scheduler)}"
         )
-    with Client(scheduler) as client, joblib.parallel_config(backend="dask"):
+    try:
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:
+        raise ConfigError(
+            f"scheduler {scheduler!r} did not answer within {CONNECT_TIMEOUT_S:g} s "
+            f"({type(exc).__name__}); is a Dask scheduler listening there?"
+        ) from None
+    with client, joblib.parallel_config(backend="dask"):
         yield client
+
+
+CONNECT_TIMEOUT_S = 5.0
+"""How long a ``tcp://`` Dask scheduler has to answer before the benchmark gives up."""
 
 
 def _map(
@@ -183,18 +197,12 @@ def _map(
     *,
     n_jobs: int,
     label: str,
-    bar: Any,
 ) -> list[Any]:
     from joblib import Parallel, delayed
 
-    task = bar.add_task(label, total=len(args)) if bar is not None else None
-    out = []
     # results arrive in submission order, one per condition, as the workers finish them
-    for r in Parallel(n_jobs=n_jobs, return_as="generator")(delayed(fn)(*a) for a in args):
-        out.append(r)
-        if bar is not None:
-            bar.advance(task)
-    return out
+    gen = Parallel(n_jobs=n_jobs, return_as="generator")(delayed(fn)(*a) for a in args)
+    return list(track(gen, label, total=len(args)))
 
 
 def _noise_var(level: float) -> np.ndarray:
@@ -324,38 +332,41 @@ def run_benchmark(
         ``None`` (joblib), ``"local:N"`` (a Dask LocalCluster of N workers),
         ``"tcp://host:port"`` or a ``distributed.Client``.
     progress
-        Show progress bars (rich) on stderr.
+        Report progress on stderr (one line per stage with the time left), unless a
+        reporter is installed already (:func:`ssme_detect.progress.reporting`, as the
+        command line does).
     """
     s = settings if settings is not None else CampaignSettings.quick()
     if not isinstance(s, CampaignSettings):
         raise ConfigError(f"settings must be a CampaignSettings; got {describe(settings)}")
     if not isinstance(n_jobs, int) or isinstance(n_jobs, bool) or n_jobs == 0 or n_jobs < -1:
-        raise ConfigError(f"n_jobs must be -1 (every core) or an integer >= 1; got {n_jobs!r}")
+        raise ConfigError(
+            f"n_jobs must be -1 (every core) or an integer >= 1; got {describe(n_jobs)}"
+        )
     if isinstance(scheduler, str) and not scheduler.startswith(("local:", "tcp://")):
         raise ConfigError(
-            f"scheduler must be 'local:N' or a 'tcp://host:port' address; got {scheduler!r}"
+            f"scheduler must be 'local:N' or a 'tcp://host:port' address; got {describe(scheduler)}"
         )
     t0 = time.perf_counter()
     from .campaign import fault_cases
 
-    linked = default_linked_model()
     conds = s.conditions()
     cases = fault_cases(s)
     by_cond = {c.key: [x for x in cases if x.condition == c] for c in conds}
 
-    bar_ctx: Any = contextlib.nullcontext(None)
-    if progress:
-        from rich.progress import Progress
+    report_ctx: Any = contextlib.nullcontext()
+    if progress and active_reporter() is None:
+        import sys
 
-        bar_ctx = Progress(transient=False)
-    with _scheduler(scheduler), bar_ctx as bar:
+        report_ctx = reporting(TextReporter(lambda m: print(m, file=sys.stderr, flush=True)))
+    with _scheduler(scheduler), report_ctx:  # a scheduler that does not answer fails first
+        linked = default_linked_model()
         jobs = n_jobs if scheduler is None else -1
         sims = _map(
             simulate_condition,
             [(c, i, by_cond[c.key], s, N_PILOT) for i, c in enumerate(conds)],
             n_jobs=jobs,
             label="simulate",
-            bar=bar,
         )
         models: dict[float, SourceModels] = {}
         designs: dict[float, list[DetectorDesign]] = {}
@@ -391,7 +402,6 @@ def run_benchmark(
             ],
             n_jobs=jobs,
             label="calibrate",
-            bar=bar,
         )
         thresholds: dict[float, dict[str, float]] = {}
         for level in s.noise_levels:
@@ -425,7 +435,6 @@ def run_benchmark(
             ],
             n_jobs=jobs,
             label="evaluate",
-            bar=bar,
         )
     bind = np.concatenate([x.faults.bind for x in sims if x.faults is not None])
     o_first = np.concatenate([e.oracle_first for e in evals])

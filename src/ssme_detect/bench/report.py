@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..fileio import atomic_write
+from ..fileio import atomic_write, ensure_folder
 from .benchmark import BenchmarkResult
 
 __all__ = ["markdown_table", "write_report"]
@@ -151,7 +151,7 @@ def _plot_delays(result: BenchmarkResult, path: Path) -> Path:
 def write_report(result: BenchmarkResult, folder: str | Path) -> list[Path]:
     """Write ``benchmark.md``, ``roc.png`` and ``delay_vs_severity.png`` into ``folder``."""
     out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
+    ensure_folder(out)
     text = markdown_table(result.to_dict())
     md = atomic_write(out / "benchmark.md", lambda fh: fh.write(text))
     return [

@@ -83,7 +83,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 from .effects import EFFECTS, Effect
 from .intake import hold_gaps
 from .screen import CONFIRM, screen_pieces
@@ -185,7 +185,9 @@ def candidates(
     """Every candidate that can be tested, and those that cannot (with the reason)."""
     for name in exclude:
         if name not in EFFECTS:
-            raise ConfigError(f"exclude must name effects among {sorted(EFFECTS)}; got {name!r}")
+            raise ConfigError(
+                f"exclude must name effects among {sorted(EFFECTS)}; got {describe(name)}"
+            )
     todo: list[Candidate] = []
     untested: list[dict[str, str]] = []
     for e in EFFECTS.values():
@@ -637,7 +639,9 @@ def attribute(
     fits: list[Fit] = []
     thetas: dict[tuple[str, str], tuple[Candidate, float]] = {}
     scores: dict[tuple[str, str], np.ndarray] = {}
-    for c in cands:
+    from ..progress import track
+
+    for c in track(cands, "which effect: fitting the candidates", total=len(cands)):
         if c.effect.name == "noise":
             var0 = (noise_var or {}).get(c.index)
             if var0 is None or n0[c.index] == 0:

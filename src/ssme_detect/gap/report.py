@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..fileio import atomic_write
+from ..fileio import atomic_write, ensure_folder
 from .diagnosis import GapResult
 
 __all__ = ["downstream_markdown", "gap_markdown", "trials_markdown", "write_gap_report"]
@@ -168,7 +168,7 @@ def _bode(result: GapResult, path: Path) -> Path:
 def write_gap_report(result: GapResult, folder: str | Path) -> list[Path]:
     """Write ``gap.md``, ``gap_map.png`` and ``model_error_bode.png`` into ``folder``."""
     out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
+    ensure_folder(out)
     text = gap_markdown(result.to_dict())
     md = atomic_write(out / "gap.md", lambda fh: fh.write(text))
     return [md, _gap_map(result, out / "gap_map.png"), _bode(result, out / "model_error_bode.png")]

@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from .._validate import check_seed
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 from .effects import EFFECTS
 from .hidden import HiddenEffect, equivalent, hidden_outputs
 
@@ -107,11 +107,17 @@ class TrialSettings:
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_runs, int) or self.n_runs < 3:
-            raise ConfigError(f"TrialSettings.n_runs must be an integer >= 3; got {self.n_runs!r}")
+            raise ConfigError(
+                f"TrialSettings.n_runs must be an integer >= 3; got {describe(self.n_runs)}"
+            )
         if not self.duration_s >= 4.0:
-            raise ConfigError(f"TrialSettings.duration_s must be >= 4 s; got {self.duration_s!r}")
+            raise ConfigError(
+                f"TrialSettings.duration_s must be >= 4 s; got {describe(self.duration_s)}"
+            )
         if not isinstance(self.n_grid, int) or self.n_grid < 3:
-            raise ConfigError(f"TrialSettings.n_grid must be an integer >= 3; got {self.n_grid!r}")
+            raise ConfigError(
+                f"TrialSettings.n_grid must be an integer >= 3; got {describe(self.n_grid)}"
+            )
         if not isinstance(self.heldout_every, int) or not 2 <= self.heldout_every <= self.n_runs:
             raise ConfigError(
                 "TrialSettings.heldout_every must be an integer in [2, n_runs]; got "
@@ -394,12 +400,17 @@ def gap_trials(
     from joblib import Parallel, delayed
 
     if not isinstance(n, int) or n < 1:
-        raise ConfigError(f"n must be an integer >= 1; got {n!r}")
+        raise ConfigError(f"n must be an integer >= 1; got {describe(n)}")
     if not isinstance(n_jobs, int) or n_jobs < 1:
-        raise ConfigError(f"n_jobs must be an integer >= 1; got {n_jobs!r}")
+        raise ConfigError(f"n_jobs must be an integer >= 1; got {describe(n_jobs)}")
     check_seed("seed", seed)
     s = settings or TrialSettings()
-    trials = Parallel(n_jobs=n_jobs)(delayed(run_trial)(i, seed, s) for i in range(n))
+    from ..progress import track
+
+    gen = Parallel(n_jobs=n_jobs, return_as="generator")(
+        delayed(run_trial)(i, seed, s) for i in range(n)
+    )
+    trials = list(track(gen, "blind-check trials", total=n))
     out = score(trials)
     out["seed"] = seed
     out["settings"] = asdict(s)

@@ -1,0 +1,7 @@
+"""``python -m ssme_detect.cli``."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

@@ -1,0 +1,209 @@
+"""The sim-to-real gap from the command line: ``gap``, ``gap-trials``, ``gap-downstream``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, cast
+
+import typer
+
+from ..errors import ConfigError, DataError, describe
+from ._app import app
+from ._common import SEED_MAX, JsonOpt, QuietOpt, emit, jobs_of, pairs, session
+
+
+@app.command()
+def gap(
+    real: Annotated[
+        Path, typer.Option(help="Real runs: a CSV, a folder of CSVs, or a Parquet file.")
+    ],
+    sim: Annotated[Path | None, typer.Option(help="Paired simulated runs (same layout).")] = None,
+    model: Annotated[
+        str | None, typer.Option(help="A model to re-run: 'engine' or 'linked:PATH'.")
+    ] = None,
+    inputs: Annotated[str, typer.Option(help="Input columns, comma-separated.")] = (
+        "opov_cmd_deg,fpov_cmd_deg"
+    ),
+    outputs: Annotated[str, typer.Option(help="Output columns, comma-separated.")] = (
+        "pc_psia,mr,s_hpft_rpm,s_hpot_rpm"
+    ),
+    rename: Annotated[str | None, typer.Option(help="FILE_NAME=NAME,... column renames.")] = None,
+    units: Annotated[
+        str | None, typer.Option(help="COLUMN=FILE_UNIT:MODEL_UNIT,... e.g. pc_psia=kPa:psia.")
+    ] = None,
+    time_unit: Annotated[
+        str, typer.Option(help="Unit of the files' t_s column: s, ms, us or min.")
+    ] = "s",
+    dt: Annotated[float, typer.Option(help="The model's sample interval [s].")] = 0.04,
+    region: Annotated[str | None, typer.Option(help="Output whose bins define regions.")] = None,
+    max_leftover: Annotated[
+        float,
+        typer.Option(
+            help="Largest share of the gap an explanation may leave (sensor-lag: at most "
+            "0.05; sensor-bias, sensor-gain, delay: none beyond the noise)."
+        ),
+    ] = 0.2,
+    report: Annotated[Path | None, typer.Option(help="Folder for gap.md and the plots.")] = None,
+    json_path: JsonOpt = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Diagnose the sim-to-real gap: where it lies, which effect causes it, how far it shrinks.
+
+    --rename, --units and --time-unit describe the real files; paired --sim files use the
+    model's names and units.
+    """
+    from ..engine.sensors import DEFAULT_NOISE
+    from ..gap.diagnosis import diagnose_gap
+    from ..gap.intake import TIME_UNITS, read_runs
+    from ..gap.report import gap_markdown, write_gap_report
+    from ..gap.simulators import model_simulator
+    from ..progress import stage
+
+    if (sim is None) == (model is None):
+        raise ConfigError("give exactly one of --sim (paired runs) or --model (a model to re-run)")
+    if model is not None and model != "engine" and not model.startswith("linked:"):
+        raise ConfigError(f"--model must be 'engine' or 'linked:PATH'; got {describe(model)}")
+    if not 0 < max_leftover <= 1:  # before reading anything
+        raise ConfigError(f"--max-leftover must be in (0, 1]; got {max_leftover:g}")
+    if not dt > 0 or dt != dt:
+        raise ConfigError(f"--dt must be a sample interval > 0 s; got {dt:g}")
+    if time_unit not in TIME_UNITS:
+        raise ConfigError(
+            f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {describe(time_unit)}"
+        )
+    ins = tuple(c.strip() for c in inputs.split(",") if c.strip())
+    outs = tuple(c.strip() for c in outputs.split(",") if c.strip())
+    conv = {}
+    for col, spec in pairs(units, "--units").items():
+        a, sep, b = spec.partition(":")
+        if not sep:
+            raise ConfigError(
+                f"--units entries must be COLUMN=FILE_UNIT:MODEL_UNIT; got {describe(spec)}"
+            )
+        conv[col] = (a, b)
+    for opt, text, cols in (("--inputs", inputs, ins), ("--outputs", outputs, outs)):
+        if not cols:
+            raise ConfigError(f"{opt} must name at least one column; got {describe(text)}")
+    if set(ins) & set(outs):
+        raise ConfigError(
+            f"--inputs and --outputs share the columns {sorted(set(ins) & set(outs))}"
+        )
+    if region is not None and region not in outs:
+        raise ConfigError(
+            f"--region must be one of the --outputs {list(outs)}; got {describe(region)}"
+        )
+    for col in conv:
+        if col not in ("t_s", *ins, *outs):
+            raise ConfigError(
+                f"--units names the column {col!r}, which is not t_s or among the --inputs and "
+                f"--outputs {[*ins, *outs]}"
+            )
+    if "t_s" in conv and time_unit != "s":
+        raise ConfigError(
+            "give the time column's unit once: --time-unit or --units t_s=..., not both"
+        )
+    linked_path = Path(model.removeprefix("linked:")) if model and model != "engine" else None
+    if linked_path is not None and not linked_path.is_file():
+        raise ConfigError(f"--model {model!r}: the file {str(linked_path)!r} does not exist")
+    in_paths = {"--real": real, "--sim": sim, "--model": linked_path}
+    with session(quiet, files={"--json": json_path}, folders={"--report": report}, inputs=in_paths):
+        stage(f"reading the real runs ({real})")
+        real_runs = read_runs(
+            real,
+            inputs=ins,
+            outputs=outs,
+            dt=dt,
+            time_unit=time_unit,
+            rename=pairs(rename, "--rename"),
+            units=conv,
+        )
+        noise = {c: DEFAULT_NOISE[c] ** 2 for c in outs if c in DEFAULT_NOISE}
+        if model is not None:
+            try:
+                simulator, is_engine = model_simulator(model, real_runs)
+            except DataError as exc:  # the saved model's own message, with the option
+                raise DataError(f"--model {model!r}: {exc}") from None
+            result = diagnose_gap(
+                real_runs,
+                simulator=simulator,
+                engine=is_engine,
+                noise_var=noise,
+                region=region,
+                max_leftover=max_leftover,
+            )
+        else:  # exactly one of --sim and --model was checked above
+            stage(f"reading the simulated runs ({sim})")
+            sim_runs = read_runs(cast(Path, sim), inputs=ins, outputs=outs, dt=dt)
+            result = diagnose_gap(
+                real_runs, sim=sim_runs, noise_var=noise, region=region, max_leftover=max_leftover
+            )
+        doc = result.to_dict()
+        doc["intake"] = real_runs.report
+        config = {
+            "command": "gap",
+            "real": str(real),
+            "sim": None if sim is None else str(sim),
+            "model": model,
+            "inputs": list(ins),
+            "outputs": list(outs),
+            "dt": dt,
+            "time_unit": time_unit,
+        }
+        emit(json_path, doc, config)
+        if report is not None:
+            write_gap_report(result, report)
+    typer.echo(gap_markdown(doc))
+
+
+@app.command("gap-trials")
+def gap_trials_cmd(
+    n: Annotated[int, typer.Option(help="Number of trials (hidden effects).", min=1)] = 50,
+    seed: Annotated[
+        int,
+        typer.Option(help="Campaign seed (effects, magnitudes, profiles).", min=0, max=SEED_MAX),
+    ] = 0,
+    jobs: Annotated[int, typer.Option(help="joblib workers (-1: every core).")] = -1,
+    report: Annotated[Path | None, typer.Option(help="Folder for trials.md.")] = None,
+    json_path: JsonOpt = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """The blind check of `gap`: hidden effects made inside the engine, diagnosed, scored."""
+    from ..fileio import atomic_write, ensure_folder
+    from ..gap.report import trials_markdown
+    from ..gap.trials import gap_trials
+
+    workers = jobs_of("--jobs", jobs)
+    with session(quiet, files={"--json": json_path}, folders={"--report": report}):
+        doc = gap_trials(n, seed, n_jobs=workers)
+        emit(json_path, doc, {"command": "gap-trials", "n": n, "seed": seed}, seed)
+        text = trials_markdown(doc)
+        if report is not None:
+            ensure_folder(report)
+            atomic_write(report / "trials.md", lambda fh: fh.write(text))
+    typer.echo(text)
+
+
+@app.command("gap-downstream")
+def gap_downstream_cmd(
+    seed: Annotated[
+        int, typer.Option(help="Seed of the runs, noise and networks.", min=0, max=SEED_MAX)
+    ] = 0,
+    jobs: Annotated[int, typer.Option(help="joblib workers (-1: every core).")] = -1,
+    json_path: JsonOpt = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """What the gap's correction does for the detector's false alarms and the classifier."""
+    from joblib import Parallel, delayed
+
+    from ..gap.downstream import DEFAULT_STUDY, downstream_study
+    from ..gap.report import downstream_markdown
+    from ..progress import track
+
+    workers = jobs_of("--jobs", jobs)
+    with session(quiet, files={"--json": json_path}):
+        gen = Parallel(n_jobs=workers, return_as="generator")(
+            delayed(downstream_study)(h, seed=seed) for h in DEFAULT_STUDY
+        )
+        studies: list[Any] = list(track(gen, "downstream studies", total=len(DEFAULT_STUDY)))
+        emit(json_path, {"studies": studies}, {"command": "gap-downstream", "seed": seed}, seed)
+    typer.echo(downstream_markdown(studies))
