@@ -166,10 +166,12 @@ def estimate_deficits(
         )
     var = np.asarray(noise_var, dtype=np.float64)
     if var.shape != (p,) or not np.all(var > 0) or not np.all(np.isfinite(var)):
-        raise ConfigError(f"noise_var must be {p} positive finite variances; got {noise_var!r}")
+        raise ConfigError(
+            f"noise_var must be {p} positive finite variances; got {describe(noise_var)}"
+        )
     lam = float(smoothing)
     if not (np.isfinite(lam) and lam > 0):
-        raise ConfigError(f"smoothing must be finite and > 0; got {smoothing!r}")
+        raise ConfigError(f"smoothing must be finite and > 0; got {describe(smoothing)}")
     if n_s < 3:
         raise DataError(f"windows must hold at least 3 samples; got {n_s}")
     if not present_any(res):
@@ -252,7 +254,7 @@ def stuck_severity(
     """
     if not isinstance(valve, int) or not 0 <= valve < est.deficit.shape[2]:
         raise ConfigError(
-            f"valve must be an input index 0..{est.deficit.shape[2] - 1}; got {valve!r}"
+            f"valve must be an input index 0..{est.deficit.shape[2] - 1}; got {describe(valve)}"
         )
     bound = est.deficit[:, :, valve] <= -float(min_deficit)
     pos = np.where(bound, est.position[:, :, valve], np.nan)

@@ -53,10 +53,14 @@ def describe(value: Any, limit: int = 60) -> str:
     Returns
     -------
     str
-        ``repr(value)``, cut to ``limit`` characters, with the type for arrays.
+        ``repr(value)``, cut to ``limit`` characters; the shape and dtype of an array
+        (never its values); a numpy scalar as the plain number.
     """
     shape = getattr(value, "shape", None)
     if shape is not None and getattr(value, "dtype", None) is not None:
-        return f"array of shape {tuple(shape)} and dtype {value.dtype}"
+        if shape == () and callable(getattr(value, "item", None)):
+            value = value.item()  # a numpy scalar reads as the number: 0.16, not np.float64(0.16)
+        else:
+            return f"array of shape {tuple(shape)} and dtype {value.dtype}"
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."

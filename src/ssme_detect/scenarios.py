@@ -108,7 +108,7 @@ def mode_draw(label: str, modes: Sequence[ModeDraw] = DIAGNOSIS_MODES) -> ModeDr
     for m in modes:
         if m.label == label:
             return m
-    raise ConfigError(f"label must be one of {[m.label for m in modes]}; got {label!r}")
+    raise ConfigError(f"label must be one of {[m.label for m in modes]}; got {describe(label)}")
 
 
 @dataclass(frozen=True)
@@ -175,10 +175,10 @@ def random_profile(
     if not duration > need:
         raise ConfigError(
             f"duration must exceed (n_segments - 1) * ramp_s + 0.25 * n_segments = {need:g} s; "
-            f"got {duration!r}"
+            f"got {describe(duration)}"
         )
     if not 0.0 < edge <= 1.0:
-        raise ConfigError(f"edge must be in (0, 1]; got {edge!r}")
+        raise ConfigError(f"edge must be in (0, 1]; got {describe(edge)}")
     pw = power[0] + (power[1] - power[0]) * rng.beta(edge, edge, size=n_segments)
     m = mr[0] + (mr[1] - mr[0]) * rng.beta(edge, edge, size=n_segments)
     # hold lengths: 0.25 s each plus a uniform (Dirichlet) share of the rest
@@ -207,7 +207,7 @@ def corner_sweeps(duration: float = 18.0) -> tuple[RequestProfile, RequestProfil
     piecewise holds, and neither is the paper's profile: they are test profiles.
     """
     if not duration > 8.0:
-        raise ConfigError(f"duration must exceed 8 s; got {duration!r}")
+        raise ConfigError(f"duration must exceed 8 s; got {describe(duration)}")
     a = RequestProfile(
         np.array([0.0, 1.0, 2.0, 6.0, 7.0, duration]),
         np.array([100.0, 100.0, 109.0, 109.0, 109.0, 109.0]),
@@ -262,7 +262,7 @@ def draw_cases(
             mode_draw(lab, modes)
     lo, hi = onset
     if not 0.0 <= lo <= hi < duration:
-        raise ConfigError(f"onset must satisfy 0 <= lo <= hi < duration; got {onset!r}")
+        raise ConfigError(f"onset must satisfy 0 <= lo <= hi < duration; got {describe(onset)}")
     rng = np.random.default_rng(seed)
     cases = []
     k = 0

@@ -77,7 +77,7 @@ def bench_profile(name: str, duration: float) -> RequestProfile:
         pw, mr = f.at(t + value)
         return RequestProfile(t, pw, mr, name=name)
     raise ConfigError(
-        f"profile must be 'paper', 'steady:<power %>' or 'flight:<start s>'; got {name!r}"
+        f"profile must be 'paper', 'steady:<power %>' or 'flight:<start s>'; got {describe(name)}"
     )
 
 
@@ -213,7 +213,9 @@ class CampaignSettings:
                 raise ConfigError(f"{name} must be positive numbers; got {describe(vals)}")
         for label in self.other_modes:
             if label not in OTHER_MODES:
-                raise ConfigError(f"other_modes must be among {list(OTHER_MODES)}; got {label!r}")
+                raise ConfigError(
+                    f"other_modes must be among {list(OTHER_MODES)}; got {describe(label)}"
+                )
         for name in ("replicates", "glr_window", "n_isolation"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
@@ -230,9 +232,11 @@ class CampaignSettings:
             if not all(math.isfinite(v) for v in getattr(self, name)):
                 raise ConfigError(f"{name} must be finite; got {list(getattr(self, name))}")
         if not (math.isfinite(self.burn_in_s) and self.burn_in_s >= 0.0):
-            raise ConfigError(f"burn_in_s must be a finite number >= 0; got {self.burn_in_s!r}")
+            raise ConfigError(
+                f"burn_in_s must be a finite number >= 0; got {describe(self.burn_in_s)}"
+            )
         if len(self.onset_range_s) != 2:
-            raise ConfigError(f"onset_range_s must be (lo, hi); got {self.onset_range_s!r}")
+            raise ConfigError(f"onset_range_s must be (lo, hi); got {describe(self.onset_range_s)}")
         lo, hi = self.onset_range_s
         if not (self.burn_in_s < lo <= hi < self.duration_s):
             raise ConfigError(
@@ -327,7 +331,7 @@ def nominal_seeds(settings: CampaignSettings, which: str, condition: int) -> np.
     the fault runs' seeds.
     """
     if which not in ("calibration", "counting"):
-        raise ConfigError(f"which must be 'calibration' or 'counting'; got {which!r}")
+        raise ConfigError(f"which must be 'calibration' or 'counting'; got {describe(which)}")
     n = settings.runs_per_condition()
     offset = 0 if which == "calibration" else 1
     return _seed_base(settings) + 3 * (np.arange(n) + n * int(condition)) + offset

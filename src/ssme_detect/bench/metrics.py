@@ -72,7 +72,7 @@ def detection_delays(
     a = _vector("first_alarm", first_alarm)
     b = _vector("bind", bind, n=a.size)
     if not (np.isfinite(dt) and dt > 0 and np.isfinite(horizon_s) and horizon_s > 0):
-        raise ConfigError(f"dt and horizon_s must be > 0; got {dt!r} and {horizon_s!r}")
+        raise ConfigError(f"dt and horizon_s must be > 0; got {describe(dt)} and {horizon_s!r}")
     binds = np.isfinite(b) & (b >= 0)
     alarmed = a >= 0
     early = alarmed & binds & (a < b)
@@ -126,9 +126,9 @@ def false_alarm_rate(count: int, hours: float, *, level: float = 0.95) -> RateEs
     if not isinstance(count, int | np.integer) or count < 0:
         raise ConfigError(f"count must be an integer >= 0; got {describe(count)}")
     if not (np.isfinite(hours) and hours > 0):
-        raise ConfigError(f"hours must be > 0; got {hours!r}")
+        raise ConfigError(f"hours must be > 0; got {describe(hours)}")
     if not 0.0 < level < 1.0:
-        raise ConfigError(f"level must be in (0, 1); got {level!r}")
+        raise ConfigError(f"level must be in (0, 1); got {describe(level)}")
     beta = 1.0 - level
     k = int(count)
     lo = 0.0 if k == 0 else 0.5 * float(chi2.ppf(beta / 2, 2 * k))

@@ -49,7 +49,7 @@ def check_device(device: Any) -> torch.device:
         raise ConfigError(f"device must be 'cpu' or 'cuda'; got {describe(device)}")
     kind, _, index = device.partition(":")
     if kind not in ("cpu", "cuda") or (index and (kind == "cpu" or not index.isdigit())):
-        raise ConfigError(f"device must be 'cpu', 'cuda' or 'cuda:N'; got {device!r}")
+        raise ConfigError(f"device must be 'cpu', 'cuda' or 'cuda:N'; got {describe(device)}")
     if kind == "cuda" and not torch.cuda.is_available():
         raise ConfigError(
             f"device={device!r} was requested but torch.cuda.is_available() is False "

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError, DataError, describe
 
 __all__ = ["conformal_quantile"]
 
@@ -35,7 +35,7 @@ def conformal_quantile(scores: np.ndarray, alpha: float) -> float:
     """
     a = float(alpha)
     if not 0.0 < a < 1.0:
-        raise ConfigError(f"alpha must be in (0, 1); got {alpha!r}")
+        raise ConfigError(f"alpha must be in (0, 1); got {describe(alpha)}")
     s = np.sort(np.asarray(scores, dtype=np.float64).ravel())
     s = s[np.isfinite(s)]
     n = s.size

@@ -294,7 +294,7 @@ class FaultDiagnoser:
         if mode not in self.ensembles_:
             raise ConfigError(
                 f"mode must be a trained mode with a magnitude, one of "
-                f"{sorted(self.ensembles_)}; got {mode!r}"
+                f"{sorted(self.ensembles_)}; got {describe(mode)}"
             )
         return self.ensembles_[mode].interval(self._z(ev.features), base_estimate(mode, ev))
 

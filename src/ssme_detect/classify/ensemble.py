@@ -48,10 +48,11 @@ class SeverityEnsemble:
     ) -> None:
         if not isinstance(n_members, int) or n_members < 2:
             raise ConfigError(
-                f"n_members must be an integer >= 2 (the spread needs two); got {n_members!r}"
+                f"n_members must be an integer >= 2 (the spread needs two); got "
+                f"{describe(n_members)}"
             )
         if not 0.0 < float(alpha) < 1.0:
-            raise ConfigError(f"alpha must be in (0, 1); got {alpha!r}")
+            raise ConfigError(f"alpha must be in (0, 1); got {describe(alpha)}")
         self.n_members = n_members
         self.hidden = hidden
         self.epochs = epochs

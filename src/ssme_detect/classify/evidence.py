@@ -26,7 +26,7 @@ import numpy as np
 
 from ..deficits import DeficitEstimate, estimate_deficits, stuck_severity
 from ..engine.plant import PAPER_OUTPUTS
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 from ..ident.linked import LinkedModel
 from ..pipeline import EngineResiduals
 from .features import BOUND_DEG, FEATURE_NAMES, window_features
@@ -126,7 +126,7 @@ def base_estimate(label: str, ev: Evidence) -> np.ndarray:
     if label.startswith(("sensor-bias:", "sensor-drift:")):
         ch = label.split(":", 1)[1]
         if ch not in CHANNELS:
-            raise ConfigError(f"sensor channel must be one of {list(CHANNELS)}; got {ch!r}")
+            raise ConfigError(f"sensor channel must be one of {list(CHANNELS)}; got {describe(ch)}")
         short = ("pc", "mr", "hpftp", "hpotp")[CHANNELS.index(ch)]
         what = "mean" if label.startswith("sensor-bias:") else "slope"
         sd = float(ev.noise_sd[CHANNELS.index(ch)])

@@ -101,7 +101,7 @@ def network_seed(seed: int, name: str) -> int:
     """Seed of network ``name`` (one of :data:`NETWORK_NAMES`) in a fit seeded by ``seed``."""
     s = check_count("seed", seed, minimum=0)
     if name not in NETWORK_NAMES:
-        raise ConfigError(f"name must be one of {', '.join(NETWORK_NAMES)}; got {name!r}")
+        raise ConfigError(f"name must be one of {', '.join(NETWORK_NAMES)}; got {describe(name)}")
     seq = np.random.SeedSequence([s, NETWORK_NAMES.index(name)])
     return int(seq.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
@@ -190,7 +190,7 @@ def fit_severity_level(
     """
     pc, mr, labels = _check_training_windows(pc_windows, mr_windows, valve, (*VALVES, "none"))
     if targets not in ("one-hot", "interpolated"):
-        raise ConfigError(f"targets must be 'one-hot' or 'interpolated'; got {targets!r}")
+        raise ConfigError(f"targets must be 'one-hot' or 'interpolated'; got {describe(targets)}")
     if targets == "one-hot":
         index = _severity_index(severity, labels, severities)
         target_of = {v: np.eye(len(severities[v]))[index[labels == v]] for v in VALVES}

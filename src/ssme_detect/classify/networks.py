@@ -93,8 +93,12 @@ class FeedForward(torch.nn.Module):
         n_hid = check_count("n_hidden", n_hidden)
         n_out = check_count("n_outputs", n_outputs)
         seed = check_count("seed", seed, minimum=0)
+        if seed >= 2**64:  # torch's generator takes 64 bits
+            raise ConfigError(f"seed must be an integer below 2**64; got {seed}")
         if dtype not in (torch.float32, torch.float64):
-            raise ConfigError(f"dtype must be torch.float32 or torch.float64; got {dtype!r}")
+            raise ConfigError(
+                f"dtype must be torch.float32 or torch.float64; got {describe(dtype)}"
+            )
         gen = torch.Generator().manual_seed(seed)
         self.w1 = torch.nn.Parameter(_glorot(n_hid, n_in, gen, dtype))
         self.b1 = torch.nn.Parameter(torch.zeros(n_hid, dtype=dtype))
@@ -126,7 +130,7 @@ class FeedForward(torch.nn.Module):
                 f"mean must be a finite array of shape ({self.n_inputs},); got {describe(mean)}"
             )
         if not (math.isfinite(scale) and scale > 0.0):
-            raise ConfigError(f"scale must be finite and > 0; got {scale!r}")
+            raise ConfigError(f"scale must be finite and > 0; got {describe(scale)}")
         with torch.no_grad():
             self.input_mean.copy_(torch.as_tensor(mu, dtype=self.input_mean.dtype))
             self.input_scale.fill_(float(scale))

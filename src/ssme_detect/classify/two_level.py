@@ -31,7 +31,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from .._validate import check_in_range
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError, DataError, describe
 from ._checks import check_count, check_severities, check_window
 from .levels import (
     CHANNELS,
@@ -226,7 +226,7 @@ class TwoLevelClassifier(BaseEstimator):
     def predict_severity(self, pc_windows: Any, mr_windows: Any, valve: str) -> SeverityEstimate:
         """Severity estimates of windows of a stuck ``valve`` ("opov" or "fpov")."""
         if not isinstance(valve, str) or valve not in VALVES:
-            raise ConfigError(f"valve must be 'opov' or 'fpov'; got {valve!r}")
+            raise ConfigError(f"valve must be 'opov' or 'fpov'; got {describe(valve)}")
         windows = dict(zip(CHANNELS, self._check_windows(pc_windows, mr_windows), strict=True))
         levels = self.severities_[valve]
         act = {c: self.networks_[f"{c}-{valve}"].evaluate(windows[c]) for c in CHANNELS}

@@ -143,7 +143,7 @@ class AlarmWindows:
         r = _records("fault_free", fault_free)
         a = float(alpha)
         if not 0.0 < a < 1.0:
-            raise ConfigError(f"alpha must be in (0, 1); got {alpha!r}")
+            raise ConfigError(f"alpha must be in (0, 1); got {describe(alpha)}")
         if r.shape[0] * a < 1.0:
             raise DataError(
                 f"fault_free must hold at least 1/alpha = {1 / a:g} records to set a "

@@ -43,7 +43,7 @@ from scipy.optimize import brentq
 from scipy.stats import norm
 
 from .._validate import check_positive
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 
 __all__ = ["brook_evans_arl", "cusum_arl", "llr_cusum_arl", "siegmund_arl", "threshold_for_arl0"]
 
@@ -66,7 +66,7 @@ def cusum_arl(h: float, mean: float, sd: float, *, start: float = 0.0, nodes: in
     if start == 0.0:
         return float(sol[0])
     if not 0.0 <= start < h:
-        raise ConfigError(f"start must be in [0, h={h:g}); got {start!r}")
+        raise ConfigError(f"start must be in [0, h={h:g}); got {describe(start)}")
     k = norm.pdf((y - start - mean) / sd) / sd * w
     return float(1.0 + sol[0] * norm.cdf((-start - mean) / sd) + k @ sol[1:])
 
@@ -78,7 +78,7 @@ def brook_evans_arl(
     check_positive("h", h)
     check_positive("sd", sd)
     if not isinstance(states, int) or states < 2:
-        raise ConfigError(f"states must be an integer >= 2; got {states!r}")
+        raise ConfigError(f"states must be an integer >= 2; got {describe(states)}")
 
     def chain(n: int) -> float:
         w = h / (n - 0.5)
@@ -125,7 +125,7 @@ def threshold_for_arl0(
     """
     target = check_positive("arl0", arl0) * (2.0 if two_sided else 1.0)
     if target <= 1.0:
-        raise ConfigError(f"arl0 must exceed 1 sample; got {arl0!r}")
+        raise ConfigError(f"arl0 must exceed 1 sample; got {describe(arl0)}")
     if method == "markov":
 
         def f(h: float) -> float:
@@ -140,6 +140,8 @@ def threshold_for_arl0(
         def f(h: float) -> float:
             return math.log(siegmund_arl(h, b, fault=False)) - math.log(target)
     else:
-        raise ConfigError(f"method must be 'markov', 'brook-evans' or 'siegmund'; got {method!r}")
+        raise ConfigError(
+            f"method must be 'markov', 'brook-evans' or 'siegmund'; got {describe(method)}"
+        )
     hi = max(2.0 * math.log(target) + 5.0, 5.0)
     return float(brentq(f, 1e-6, hi, xtol=1e-10))

@@ -25,9 +25,25 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import real_array
 from ..errors import DataError, describe
 
 __all__ = ["Alarm", "DetectionResult", "SequentialDetector"]
+
+
+def check_sample(r: Any, dim: int) -> np.ndarray:
+    """One sample of ``dim`` channels as a float array ``(dim,)``; DataError otherwise.
+
+    A number is a sample of a one-channel detector; anything else must have shape
+    ``(dim,)`` exactly (a ``(2, 2)`` array is not a sample of four channels).
+    """
+    one = real_array("a sample", r, error=DataError)
+    if one.ndim > 1 or one.size != dim:
+        raise DataError(
+            f"a sample must be {'a number or ' if dim == 1 else ''}an array of shape "
+            f"({dim},); got {describe(r)}"
+        )
+    return one.reshape(-1)
 
 
 @dataclass(frozen=True)
@@ -145,7 +161,7 @@ class SequentialDetector(ABC):
         return state["stat"]
 
     def _check(self, r: np.ndarray) -> tuple[np.ndarray, bool]:
-        arr = np.asarray(r, dtype=np.float64)
+        arr = real_array("residuals", r, error=DataError)
         single = arr.ndim <= 2
         if arr.ndim == 1:
             arr = arr[:, None] if self.dim == 1 else arr[None, :]
@@ -167,9 +183,7 @@ class SequentialDetector(ABC):
 
     def update(self, r: np.ndarray | float) -> Alarm | None:
         """Process one sample (``dim`` values); return an :class:`Alarm` if one fires."""
-        arr = np.atleast_1d(np.asarray(r, dtype=np.float64)).reshape(1, -1)
-        if arr.shape[1] != self.dim:
-            raise DataError(f"a sample must have {self.dim} values; got {describe(r)}")
+        arr = check_sample(r, self.dim).reshape(1, -1)
         if np.any(np.isinf(arr)):
             raise DataError("residuals must not be infinite (NaN marks a missing sample)")
         if self._state is None:

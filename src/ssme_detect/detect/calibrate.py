@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import check_positive
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError, DataError, describe
 from .base import SequentialDetector
 
 __all__ = ["RateCalibration", "calibrate_rate", "false_alarm_rate"]
@@ -85,7 +85,7 @@ def calibrate_rate(
     """
     check_positive("target_per_hour", target_per_hour)
     if not lo < hi:
-        raise ConfigError(f"lo must be < hi; got {lo!r} and {hi!r}")
+        raise ConfigError(f"lo must be < hi; got {describe(lo)} and {hi!r}")
     rate_hi, n_hi, hours = false_alarm_rate(make(hi), fault_free, dt)
     if hours * target_per_hour < 3:
         raise DataError(

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_triangular
 
+from .._validate import real_array
 from ..errors import ConfigError, describe
 
 __all__ = ["GaussianShift", "cholesky_factor", "whiten"]
@@ -27,8 +28,8 @@ __all__ = ["GaussianShift", "cholesky_factor", "whiten"]
 
 def cholesky_factor(cov: np.ndarray | float, name: str = "cov") -> np.ndarray:
     """Lower Cholesky factor of a covariance, or a clear error if it is not positive definite."""
-    s = np.atleast_2d(np.asarray(cov, dtype=np.float64))
-    if s.ndim != 2 or s.shape[0] != s.shape[1]:
+    s = np.atleast_2d(real_array(name, cov))
+    if s.ndim != 2 or s.shape[0] != s.shape[1] or s.size == 0:
         raise ConfigError(f"{name} must be a square matrix; got {describe(cov)}")
     if not np.all(np.isfinite(s)):
         raise ConfigError(f"{name} must be finite")
@@ -66,7 +67,7 @@ class GaussianShift:
     cov: np.ndarray
 
     def __post_init__(self) -> None:
-        nu = np.atleast_1d(np.asarray(self.nu, dtype=np.float64))
+        nu = np.atleast_1d(real_array("nu", self.nu))
         chol = cholesky_factor(self.cov)
         if nu.shape != (chol.shape[0],) or not np.all(np.isfinite(nu)):
             raise ConfigError(

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import norm
 
-from .._validate import check_positive
+from .._validate import check_memory, check_positive, real_array
 from ..errors import ConfigError, DataError, describe
 from .base import SequentialDetector
 from .gaussian import cholesky_factor, whiten
@@ -88,15 +88,14 @@ class GLR(SequentialDetector):
         p = chol.shape[0]
         super().__init__(dim=p, restart=restart)
         self.threshold = check_positive("threshold", threshold)
-        if not isinstance(window, int) or window < 1:
-            raise ConfigError(f"window must be an integer >= 1; got {window!r}")
+        if isinstance(window, bool) or not isinstance(window, int | np.integer) or window < 1:
+            raise ConfigError(f"window must be an integer >= 1; got {describe(window)}")
+        window = int(window)
         self.window = window
-        try:
-            g = np.eye(p) if signature is None else np.asarray(signature, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigError(
-                f"signature must be a numeric array; got {describe(signature)}"
-            ) from None
+        g: np.ndarray = np.eye(p) if signature is None else real_array("signature", signature)
+        q = g.shape[-1] if g.ndim >= 2 else p
+        # whitened signatures, their running products and one window of state per stream
+        check_memory(8.0 * window * (2 * p * q + 3 * q * q + 2 * p), f"GLR window={window:,}")
         if not np.all(np.isfinite(g)):
             raise ConfigError("signature must be finite (no NaN or inf)")
         if g.ndim == 2:

@@ -20,8 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..errors import DataError, describe
-from .base import Alarm
+from ..errors import DataError
+from .base import Alarm, check_sample
 
 __all__ = ["CUSUM_KIND", "SPRT_KIND", "LLRRecursion", "llr_block", "llr_step", "llr_update"]
 
@@ -204,9 +204,7 @@ class LLRRecursion:
 
     def update(self, r: np.ndarray | float) -> Alarm | None:
         """One sample of one stream, through the compiled step :func:`llr_update`."""
-        arr = np.asarray(r, dtype=np.float64)
-        if arr.size != self._w.shape[0]:
-            raise DataError(f"a sample must have {self._w.shape[0]} values; got {describe(r)}")
+        arr = check_sample(r, self._w.shape[0])
         if self._state is None:
             self._state = self._initial_state(1)
         sides, last = self._state["sides"], self._state["stat"]

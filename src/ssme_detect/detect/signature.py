@@ -64,11 +64,11 @@ def fault_signature(
         Schedule point ``(n_schedule,)``; required for a linked model.
     """
     if not isinstance(window, int) or window < 1:
-        raise ConfigError(f"window must be an integer >= 1; got {window!r}")
+        raise ConfigError(f"window must be an integer >= 1; got {describe(window)}")
     if kind not in ("input", "output"):
-        raise ConfigError(f"kind must be 'input' or 'output'; got {kind!r}")
+        raise ConfigError(f"kind must be 'input' or 'output'; got {describe(kind)}")
     if residual not in ("model", "filter"):
-        raise ConfigError(f"residual must be 'model' or 'filter'; got {residual!r}")
+        raise ConfigError(f"residual must be 'model' or 'filter'; got {describe(residual)}")
     m, p = model.n_inputs, model.n_outputs
     size = m if kind == "input" else p
     try:

@@ -37,7 +37,9 @@ def _boundaries(alpha: float, beta: float) -> tuple[float, float]:
     a = check_in_range("alpha", alpha, 0.0, 1.0)
     b = check_in_range("beta", beta, 0.0, 1.0)
     if not (0.0 < a < 1.0 and 0.0 < b < 1.0):
-        raise ConfigError(f"alpha and beta must be strictly inside (0, 1); got {a!r} and {b!r}")
+        raise ConfigError(
+            f"alpha and beta must be strictly inside (0, 1); got {describe(a)} and {describe(b)}"
+        )
     return math.log((1.0 - b) / a), math.log(b / (1.0 - a))
 
 
@@ -96,8 +98,8 @@ class SPRT(LLRRecursion, SequentialDetector):
             raise ConfigError(f"shift must be a GaussianShift; got {type(shift).__name__}")
         super().__init__(dim=shift.dim, restart=restart)
         self.shift = shift
+        self.upper, self.lower = _boundaries(alpha, beta)  # checks alpha and beta first
         self.alpha, self.beta = float(alpha), float(beta)
-        self.upper, self.lower = _boundaries(alpha, beta)
         if upper is not None:
             self.upper = check_positive("upper", upper)
         self.two_sided = bool(two_sided)

@@ -30,17 +30,18 @@ import math
 import numpy as np
 from scipy.stats import binom, chi2, norm
 
+from .._validate import check_finite, real_array
 from ..errors import ConfigError, DataError, describe
-from .base import Alarm, SequentialDetector
+from .base import Alarm, SequentialDetector, check_sample
 from .gaussian import cholesky_factor
 
 __all__ = ["NPThreshold"]
 
 
 def _alpha(alpha: float) -> float:
-    a = float(alpha)
-    if not (math.isfinite(a) and 0.0 < a < 1.0):
-        raise ConfigError(f"alpha must be strictly inside (0, 1); got {alpha!r}")
+    a = check_finite("alpha", alpha)
+    if not 0.0 < a < 1.0:
+        raise ConfigError(f"alpha must be strictly inside (0, 1); got {describe(alpha)}")
     return a
 
 
@@ -73,14 +74,19 @@ class NPThreshold(SequentialDetector):
         chol = cholesky_factor(cov)
         super().__init__(dim=chol.shape[0], restart=True)
         if mode not in ("chi2", "channel"):
-            raise ConfigError(f"mode must be 'chi2' or 'channel'; got {mode!r}")
+            raise ConfigError(f"mode must be 'chi2' or 'channel'; got {describe(mode)}")
         self.mode = mode
         self.alpha = _alpha(alpha)
         self._chol = chol
         self._linv = np.linalg.inv(chol)  # whitening z = L^-1 r as one matrix product
         self._sigma = np.sqrt(np.diag(chol @ chol.T))
         if threshold is not None:
-            self.threshold = np.asarray(threshold, dtype=np.float64)
+            th = real_array("threshold", threshold)
+            if th.shape not in ((), (1,)) or not bool(np.all(np.isfinite(th) & (th > 0))):
+                raise ConfigError(
+                    f"threshold must be one finite number > 0; got {describe(threshold)}"
+                )
+            self.threshold = th.reshape(())
         elif mode == "chi2":
             self.threshold = np.asarray(chi2.ppf(1.0 - self.alpha, self.dim))
         else:
@@ -101,14 +107,14 @@ class NPThreshold(SequentialDetector):
         cls, fault_free: np.ndarray, alpha: float, *, mode: str = "chi2", confidence: float = 0.95
     ) -> NPThreshold:
         """Distribution-free threshold from fault-free residual samples ``(..., dim)``."""
-        arr = np.asarray(fault_free, dtype=np.float64)
+        arr = real_array("fault_free", fault_free, error=DataError)
         if arr.ndim < 2:
             raise DataError(f"fault_free must be (n_samples, dim) or more; got {describe(arr)}")
         flat = arr.reshape(-1, arr.shape[-1])
         flat = flat[np.all(np.isfinite(flat), axis=1)]
         a = _alpha(alpha)
         if not 0.0 < confidence < 1.0:
-            raise ConfigError(f"confidence must be in (0, 1); got {confidence!r}")
+            raise ConfigError(f"confidence must be in (0, 1); got {describe(confidence)}")
         n = flat.shape[0]
         j = int(binom.ppf(confidence, n, 1.0 - a)) + 1  # smallest j: cdf(j-1) >= confidence
         if j > n:
@@ -126,9 +132,7 @@ class NPThreshold(SequentialDetector):
 
     def update(self, r: np.ndarray | float) -> Alarm | None:
         """One sample: the same statistic and policy as :meth:`run`, without batch set-up."""
-        arr = np.asarray(r, dtype=np.float64).reshape(-1)
-        if arr.shape[0] != self.dim:
-            raise DataError(f"a sample must have {self.dim} values; got {describe(r)}")
+        arr = check_sample(r, self.dim)
         stat = float(self.statistic(arr))
         if not math.isfinite(stat) and np.isinf(arr).any():
             raise DataError("residuals must not be infinite (NaN marks a missing sample)")

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import check_in_range, check_positive
+from ..errors import describe
 from . import layout as L
 from .model import EngineModel
 from .profiles import CommandHistory
@@ -118,7 +119,7 @@ def step_response(
 ) -> StepResponse:
     """Simulate a step of ``step_deg`` on ``valve`` at t = 0.1 s from the trim point."""
     if valve not in ("opov", "fpov"):
-        raise ValueError(f"valve must be 'opov' or 'fpov'; got {valve!r}")
+        raise ValueError(f"valve must be 'opov' or 'fpov'; got {describe(valve)}")
     check_in_range("step_deg", step_deg, -10.0, 10.0, "deg")
     check_positive("duration", duration)
     tp = trim(model, power_pct, mr)

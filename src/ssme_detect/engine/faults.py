@@ -27,7 +27,7 @@ Sensor faults act on the sampled outputs (:mod:`ssme_detect.engine.sensors`):
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -165,7 +165,7 @@ class Fault:
         spec = FAULT_MODES.get(self.mode)
         if spec is None:
             raise FaultSpecError(
-                f"fault mode must be one of {sorted(FAULT_MODES)}; got {self.mode!r}"
+                f"fault mode must be one of {sorted(FAULT_MODES)}; got {describe(self.mode)}"
             )
         if len(self.args) != len(spec.args):
             raise FaultSpecError(
@@ -176,20 +176,23 @@ class Fault:
             if not (math.isfinite(v) and a.lo <= v <= a.hi):
                 raise FaultSpecError(
                     f"fault {self.mode!r} argument {a.name} must be in [{a.lo:g}, {a.hi:g}] "
-                    f"{a.unit}; got {v!r}"
+                    f"{a.unit}; got {describe(v)}"
                 )
         if not (math.isfinite(self.onset_s) and self.onset_s >= 0.0):
             raise FaultSpecError(
-                f"fault {self.mode!r} onset must be a finite time >= 0 s; got {self.onset_s!r}"
+                f"fault {self.mode!r} onset must be a finite time >= 0 s; got "
+                f"{describe(self.onset_s)}"
             )
         if spec.sensor:
             if self.channel not in SENSOR_CHANNELS:
                 raise FaultSpecError(
                     f"fault {self.mode!r} channel must be one of {list(SENSOR_CHANNELS)}; "
-                    f"got {self.channel!r}"
+                    f"got {describe(self.channel)}"
                 )
         elif self.channel is not None:
-            raise FaultSpecError(f"fault {self.mode!r} takes no channel; got {self.channel!r}")
+            raise FaultSpecError(
+                f"fault {self.mode!r} takes no channel; got {describe(self.channel)}"
+            )
 
     @property
     def spec(self) -> str:
@@ -232,7 +235,7 @@ def parse_fault(spec: str | Fault) -> Fault:
     mode = parts[0]
     if mode not in FAULT_MODES:
         raise FaultSpecError(
-            f"fault mode must be one of {sorted(FAULT_MODES)}; got {mode!r} in {text!r}"
+            f"fault mode must be one of {sorted(FAULT_MODES)}; got {describe(mode)} in {text!r}"
         )
     m = FAULT_MODES[mode]
     rest = parts[1:]
@@ -257,6 +260,11 @@ def parse_faults(specs: Iterable[str | Fault] | str | Fault | None) -> tuple[Fau
         return ()
     if isinstance(specs, str | Fault):
         specs = [specs]
+    if not isinstance(specs, Iterable) or isinstance(specs, bytes | Mapping):
+        raise FaultSpecError(
+            "faults must be a fault string like 'opov-stuck:47.5@2', a Fault, or a sequence "
+            f"of them; got {describe(specs)}"
+        )
     out = tuple(parse_fault(s) for s in specs)
     seen: set[str] = set()
     for f in out:

@@ -14,7 +14,7 @@ from functools import cached_property, lru_cache
 
 import numpy as np
 
-from ..errors import ConfigError, SimulationError
+from ..errors import ConfigError, SimulationError, describe
 from . import layout as L
 from .dynamics import N_WORK, rhs
 from .faults import Fault, fault_vector
@@ -69,13 +69,13 @@ class EngineModel:
             except TypeError:
                 slot = -1
             if not 0 <= slot < L.N_COEF:
-                raise ConfigError(f"changes keys must be layout.C_* slots; got {key!r}")
+                raise ConfigError(f"changes keys must be layout.C_* slots; got {describe(key)}")
             try:
                 v = float(value)
             except (TypeError, ValueError):
                 v = math.nan
             if math.isnan(v) or (math.isinf(v) and slot not in _MAY_BE_INF):
-                raise ConfigError(f"changes[{slot}] must be a finite number; got {value!r}")
+                raise ConfigError(f"changes[{slot}] must be a finite number; got {describe(value)}")
             coef[slot] = v
         c = coef
         for tau_x in (L.C_OPOV_TAU_X, L.C_FPOV_TAU_X):
@@ -87,10 +87,10 @@ class EngineModel:
                            (L.C_OPOV_K_X, "characteristic factor"),
                            (L.C_FPOV_K_X, "characteristic factor")):  # fmt: skip
             if not c[slot] > 0:
-                raise ConfigError(f"a valve's {what} must be > 0; got {c[slot]!r}")
+                raise ConfigError(f"a valve's {what} must be > 0; got {describe(c[slot])}")
         for slot in (L.C_OPOV_PLAY, L.C_FPOV_PLAY):
             if not c[slot] >= 0:
-                raise ConfigError(f"a valve's play must be >= 0 deg; got {c[slot]!r}")
+                raise ConfigError(f"a valve's play must be >= 0 deg; got {describe(c[slot])}")
         model = EngineModel(self.params, self.table)
         model.__dict__["calibration"] = replace(self.calibration, coef=coef)  # the cached value
         return model

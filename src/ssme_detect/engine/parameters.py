@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .._validate import check_finite
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 from . import layout as L
 from .components import sqrt_reg, turbine
 from .thermo import ThermoTable, load_thermo_table
@@ -113,15 +113,16 @@ class EngineParameters:
         for f in fields(self):
             value = check_finite(f"EngineParameters.{f.name}", getattr(self, f.name))
             if f.name != "ambient_psia" and value <= 0.0:
-                raise ConfigError(f"EngineParameters.{f.name} must be > 0; got {value!r}")
+                raise ConfigError(f"EngineParameters.{f.name} must be > 0; got {describe(value)}")
         if self.head_shutoff_ratio <= 1.0:
             raise ConfigError(
-                f"EngineParameters.head_shutoff_ratio must be > 1; got {self.head_shutoff_ratio!r}"
+                f"EngineParameters.head_shutoff_ratio must be > 1; got "
+                f"{describe(self.head_shutoff_ratio)}"
             )
         for name in ("cool_nozzle_share", "ccv_min_open"):
             v = getattr(self, name)
             if not 0.0 < v <= 1.0:
-                raise ConfigError(f"EngineParameters.{name} must be in (0, 1]; got {v!r}")
+                raise ConfigError(f"EngineParameters.{name} must be in (0, 1]; got {describe(v)}")
         if not self.ccv_power_lo_pct < self.ccv_power_hi_pct:
             raise ConfigError(
                 "EngineParameters.ccv_power_lo_pct must be < ccv_power_hi_pct; got "

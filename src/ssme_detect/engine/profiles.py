@@ -23,6 +23,7 @@ import numpy as np
 
 from .._validate import check_in_range, check_positive
 from ..errors import ConfigError, DataError
+from ..fileio import check_csv_header
 from .trim import MR_RANGE, POWER_RANGE
 
 __all__ = [
@@ -207,6 +208,7 @@ class CommandHistory:
         except Exception as exc:  # pandas raises many types on malformed CSV
             why = " ".join(str(exc).split())  # pandas' message may span lines
             raise DataError(f"inputs file {str(p)!r} is not a readable CSV: {why}") from None
+        check_csv_header(p)
         need = ("t_s", "opov_cmd_deg", "fpov_cmd_deg")
         missing = [c for c in need if c not in df.columns]
         if missing:

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .._validate import check_finite, check_positive
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 from .faults import Fault
 
 __all__ = ["DEFAULT_NOISE", "SensorModel"]
@@ -38,7 +38,7 @@ def _frozen(name: str, d: Mapping[str, Any] | None, check: Any) -> Mapping[str, 
     out = {}
     for k, v in (d or {}).items():
         if not isinstance(k, str):
-            raise ConfigError(f"{name} keys must be channel names; got {k!r}")
+            raise ConfigError(f"{name} keys must be channel names; got {describe(k)}")
         out[k] = check(f"{name}[{k!r}]", v)
     return MappingProxyType(out)
 
@@ -46,7 +46,7 @@ def _frozen(name: str, d: Mapping[str, Any] | None, check: Any) -> Mapping[str, 
 def _nonneg(name: str, v: Any) -> float:
     x = check_finite(name, v)
     if x < 0:
-        raise ConfigError(f"{name} must be >= 0; got {x!r}")
+        raise ConfigError(f"{name} must be >= 0; got {describe(x)}")
     return x
 
 

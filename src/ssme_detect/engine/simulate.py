@@ -27,7 +27,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validate import check_in_range, check_positive, check_sample_grid
+from .._validate import check_in_range, check_memory, check_positive, check_sample_grid, check_seed
 from ..data import Run, RunBatch
 from ..errors import ConfigError, SimulationError, describe
 from . import layout as L
@@ -44,6 +44,7 @@ __all__ = [
     "ControllerSettings",
     "IntegratorSettings",
     "Scenario",
+    "check_run_size",
     "nominal_commands",
     "resolve_profile",
     "simulate",
@@ -113,7 +114,8 @@ class IntegratorSettings:
         check_positive("IntegratorSettings.max_step_s", self.max_step_s)
         if not isinstance(self.jac_every, int) or self.jac_every < 1:
             raise ConfigError(
-                f"IntegratorSettings.jac_every must be an integer >= 1; got {self.jac_every!r}"
+                f"IntegratorSettings.jac_every must be an integer >= 1; got "
+                f"{describe(self.jac_every)}"
             )
 
 
@@ -131,6 +133,8 @@ class Scenario:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "faults", parse_faults(self.faults))
+        if self.seed is not None:
+            object.__setattr__(self, "seed", check_seed("seed", self.seed))
         if self.mode is not None and self.mode not in ("replay", "closed", "open"):
             raise ConfigError(
                 f"mode must be 'replay', 'closed' or 'open'; got {describe(self.mode)}"
@@ -326,6 +330,76 @@ def _noise_model(noise: str | SensorModel | None) -> SensorModel:
     raise ConfigError(f"noise must be 'default', 'none' or a SensorModel; got {describe(noise)}")
 
 
+def _bytes_per_run(n_samples: int, n_ticks: int) -> float:
+    """What one run allocates, roughly: commands and references per controller tick, the
+    kernel's states and auxiliaries and the measured and true columns per sample."""
+    per_sample = 2 * (L.N_STATE + L.N_AUX) + 2 * len(COLUMNS)
+    return 8.0 * (4 * n_ticks + per_sample * n_samples)
+
+
+def _check_request(
+    n_runs: int, n_samples: int, n_ticks: int, duration: float, dt: float,
+    faults: Sequence[tuple[str, Sequence[Fault]]], names: dict[str, str],
+    labels: Sequence[str] | None = None,
+) -> None:  # fmt: skip
+    k = 0
+    for where, fs in faults:
+        for f in fs:
+            label = labels[k] if labels is not None and k < len(labels) else f.spec
+            k += 1
+            if not 0.0 <= f.onset_s < duration:
+                raise ConfigError(
+                    f"{where} {label!r}: onset {f.onset_s:g} s is outside the run (0 to "
+                    f"{duration:g} s)"
+                )
+    runs = "" if n_runs == 1 else f"{n_runs} runs of "
+    check_memory(
+        n_runs * _bytes_per_run(n_samples, n_ticks),
+        f"{runs}{names.get('duration', 'duration')} {duration:g} s at "
+        f"{names.get('dt', 'dt')} {dt:g} s ({n_samples:,} samples a run)",
+    )
+
+
+def check_run_size(
+    profile: ProfileLike,
+    *,
+    power: float | None = None,
+    mr: float | None = None,
+    duration: float | None = None,
+    dt: float = 0.04,
+    faults: Sequence[Fault] = (),
+    names: dict[str, str] | None = None,
+    labels: Sequence[str] | None = None,
+) -> None:
+    """Check a run's length, interval and fault onsets before anything is allocated.
+
+    :func:`simulate_batch` makes the same checks; this lets a caller name its own options
+    (``names={"duration": "--duration", "dt": "--dt", "faults": "--fault"}``) and its
+    faults as the user wrote them (``labels``) in the messages.
+
+    Raises
+    ------
+    ConfigError
+        When ``dt`` does not divide ``duration``, an onset lies outside the run, or the run
+        would need more memory than :func:`~ssme_detect._validate.memory_budget`.
+    """
+    nm = names or {}
+    dt = check_positive(nm.get("dt", "dt"), dt)
+    if duration is not None:
+        check_positive(nm.get("duration", "duration"), duration)
+    p = resolve_profile(profile, power, mr, duration)
+    length = duration if duration is not None else _default_length(p)
+    n_samples = check_sample_grid(
+        length, dt, name=nm.get("duration", "duration"), dt_name=nm.get("dt", "dt")
+    )
+    need_ctl = not isinstance(p, CommandHistory)
+    ctl = ControllerSettings()
+    ratio = dt / ctl.dt_s
+    tps = round(ratio) if need_ctl and round(ratio) >= 1 else 1
+    _check_request(1, n_samples, n_samples * tps, length, dt,
+                   [(nm.get("faults", "fault"), parse_faults(faults))], nm, labels)  # fmt: skip
+
+
 def simulate_batch(
     scenarios: Sequence[Scenario],
     *,
@@ -358,8 +432,18 @@ def simulate_batch(
     RunBatch
         Measured values, noise-free ``truth`` and per-run metadata.
     """
+    if isinstance(scenarios, Scenario | str) or not isinstance(scenarios, Sequence):
+        raise ConfigError(
+            f"scenarios must be a sequence of Scenario objects; got {describe(scenarios)}"
+        )
     if not scenarios:
         raise ConfigError("scenarios must hold at least one Scenario; got none")
+    for i, sc in enumerate(scenarios):
+        if not isinstance(sc, Scenario):
+            raise ConfigError(
+                f"scenarios[{i}] must be a Scenario (e.g. Scenario('paper', faults)); got "
+                f"{describe(sc)}"
+            )
     eng = model if model is not None else _default_model()
     ctl = controller or ControllerSettings()
     itg = integrator or IntegratorSettings()
@@ -386,6 +470,9 @@ def simulate_batch(
     need_ctl = any(m != "open" for m in modes)
     dt_tick, tps = _ticks(dt, n_samples, ctl, need_ctl)
     n_ticks = n_samples * tps
+    _check_request(len(scenarios), n_samples, n_ticks, float(duration), dt,
+                   [(f"scenarios[{i}] fault", sc.faults) for i, sc in enumerate(scenarios)],
+                   {})  # fmt: skip
     t_tick = np.arange(n_ticks) * dt_tick
 
     r = len(scenarios)

@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import DataError, describe
 from .intake import RealRuns
 
-__all__ = ["Alignment", "align_runs", "estimate_lag", "shift"]
+__all__ = ["Alignment", "align_runs", "estimate_lag", "run_length", "shift"]
 
 
 def _diff_scaled(x: np.ndarray) -> np.ndarray:
@@ -96,6 +96,13 @@ class Alignment:
     dated: np.ndarray
 
 
+def run_length(runs: RealRuns, i: int) -> int:
+    """Samples of run ``i`` before the padding of shorter runs."""
+    if runs.report and "samples" in runs.report[i]:
+        return int(runs.report[i]["samples"])
+    return int(runs.t_s.size)
+
+
 def align_runs(
     real: RealRuns, sim: RealRuns, *, max_lag_s: float = 1.0, min_peak: float = 0.5
 ) -> Alignment:
@@ -112,6 +119,17 @@ def align_runs(
         )
     n = min(real.t_s.size, sim.t_s.size)
     max_lag = min(max(round(max_lag_s / real.dt), 1), n - 2)
+    for i, name in enumerate(real.names):
+        # a record that starts or ends late by up to the lag searched is a time offset the
+        # alignment measures; a longer difference is another record, not to be compared on
+        # its overlap alone
+        a, b = run_length(real, i), run_length(sim, i)
+        if abs(a - b) > max_lag:
+            raise DataError(
+                f"real run {name!r} has {a} samples and its simulated pair {b} (at "
+                f"{real.dt:g} s): paired runs may differ by at most the {max_lag} samples of "
+                f"the time alignment ({max_lag_s:g} s); trim the longer one"
+            )
     u, y = np.full_like(real.u, np.nan), np.full_like(real.y, np.nan)
     lags, peaks = np.zeros(real.n_runs), np.zeros(real.n_runs)
     for i in range(real.n_runs):

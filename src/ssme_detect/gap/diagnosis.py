@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, DataError
-from .align import align_runs
+from ..errors import ConfigError, DataError, describe
+from .align import align_runs, run_length
 from .attribution import Attribution, attribute, candidates
 from .how_much import how_much
 from .intake import RealRuns
@@ -82,6 +82,29 @@ def _split(n: int, every: int) -> tuple[list[int], list[int]]:
     return cal, held
 
 
+def _refuse_constant(real: RealRuns) -> None:
+    """Inputs that never move cannot excite a model error; outputs that never move have no
+    range to normalise the gap by. Both are refused by name instead of failing deep inside
+    the model-error fit."""
+
+    def flat(x: np.ndarray) -> bool:
+        ok = x[np.isfinite(x)]
+        return ok.size == 0 or bool(np.ptp(ok) <= 1e-12 * max(1.0, float(np.abs(ok).max())))
+
+    still_in = [c for j, c in enumerate(real.inputs) if flat(real.u[..., j])]
+    if len(still_in) == len(real.inputs):
+        raise DataError(
+            f"the inputs {list(still_in)} are constant in every run: the gap's model-error and "
+            "input-correlation tests need at least one input that moves"
+        )
+    still_out = [c for j, c in enumerate(real.outputs) if flat(real.y[..., j])]
+    if still_out:
+        raise DataError(
+            f"the outputs {still_out} are constant in every real run: there is no range to "
+            "measure their gap against; leave them out of the outputs"
+        )
+
+
 def diagnose_gap(
     real: RealRuns,
     *,
@@ -133,22 +156,24 @@ def diagnose_gap(
     if (sim is None) == (simulator is None):
         raise ConfigError("give exactly one of sim (paired runs) or simulator (a model to re-run)")
     if not (isinstance(max_leftover, int | float) and 0 < max_leftover <= 1):
-        raise ConfigError(f"max_leftover must be in (0, 1]; got {max_leftover!r}")
+        raise ConfigError(f"max_leftover must be in (0, 1]; got {describe(max_leftover)}")
     if not (isinstance(leftover_z, int | float) and leftover_z > 0):
-        raise ConfigError(f"leftover_z must be > 0; got {leftover_z!r}")
+        raise ConfigError(f"leftover_z must be > 0; got {describe(leftover_z)}")
     if not isinstance(n_grid, int) or n_grid < 3:
-        raise ConfigError(f"n_grid must be an integer >= 3; got {n_grid!r}")
+        raise ConfigError(f"n_grid must be an integer >= 3; got {describe(n_grid)}")
     if not isinstance(heldout_every, int) or heldout_every < 2:
-        raise ConfigError(f"heldout_every must be an integer >= 2; got {heldout_every!r}")
+        raise ConfigError(f"heldout_every must be an integer >= 2; got {describe(heldout_every)}")
     for k, v in (noise_var or {}).items():
         if k not in real.outputs:
             raise ConfigError(
-                f"noise_var keys must be outputs among {list(real.outputs)}; got {k!r}"
+                f"noise_var keys must be outputs among {list(real.outputs)}; got {describe(k)}"
             )
         if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
-            raise ConfigError(f"noise_var[{k!r}] must be a finite variance > 0; got {v!r}")
+            raise ConfigError(f"noise_var[{k!r}] must be a finite variance > 0; got {describe(v)}")
     if region is not None and region not in real.outputs:
-        raise ConfigError(f"region must be an output among {list(real.outputs)}; got {region!r}")
+        raise ConfigError(
+            f"region must be an output among {list(real.outputs)}; got {describe(region)}"
+        )
     n_valid = np.isfinite(real.y).all(axis=2).sum(axis=1)
     if int(n_valid.max()) < MIN_SAMPLES:
         raise DataError(
@@ -159,7 +184,11 @@ def diagnose_gap(
     empty = [o for j, o in enumerate(real.outputs) if not np.isfinite(real.y[..., j]).any()]
     if empty:
         raise DataError(f"output columns {empty} hold no valid sample in any run")
+    _refuse_constant(real)
+    from ..progress import stage
+
     where: dict[str, Any] = {}
+    stage("where: channels, segments, operating regions and bands")
     if sim is not None:
         al = align_runs(real, sim, max_lag_s=max_lag_s)
         y_sim = al.sim.y
@@ -167,6 +196,7 @@ def diagnose_gap(
             "lag_s": al.lag_s.tolist(),
             "input_correlation": al.peak.tolist(),
             "dated": al.dated.tolist(),
+            "samples": [[run_length(real, i), run_length(sim, i)] for i in range(real.n_runs)],
         }
     elif simulator is not None:
         y_sim = np.asarray(simulator(real.u), dtype=np.float64)
@@ -200,6 +230,7 @@ def diagnose_gap(
             for q, i in enumerate(real.inputs)
         },
     }
+    stage("where: the model-error model and the residual's whiteness")
     mem = fit_model_error(e, real.u, real.dt)
     sig = mem.significant()
     where["model_error"] = {
@@ -232,6 +263,7 @@ def diagnose_gap(
         max_leftover=max_leftover,
         leftover_z=leftover_z,
     )
+    stage("how much: held-out runs before and after the correction")
     much = how_much(
         att,
         (real.y[held], real.u[held], y_sim[held]),

@@ -68,7 +68,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 from .align import shift
 
 __all__ = ["EFFECTS", "Effect", "effect"]
@@ -301,4 +301,6 @@ def effect(name: str) -> Effect:
     try:
         return EFFECTS[name]
     except KeyError:
-        raise ConfigError(f"effect must be one of {sorted(EFFECTS)}; got {name!r}") from None
+        raise ConfigError(
+            f"effect must be one of {sorted(EFFECTS)}; got {describe(name)}"
+        ) from None

@@ -64,7 +64,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 from .effects import EFFECTS
 
 __all__ = ["DRIFT_T_S", "FINE", "PILOT_TAU_S", "HiddenEffect", "equivalent", "hidden_outputs"]
@@ -97,20 +97,23 @@ class HiddenEffect:
 
     def __post_init__(self) -> None:
         if self.effect not in EFFECTS:
-            raise ConfigError(f"effect must be one of {sorted(EFFECTS)}; got {self.effect!r}")
+            raise ConfigError(
+                f"effect must be one of {sorted(EFFECTS)}; got {describe(self.effect)}"
+            )
         try:
             theta = float(self.theta)
         except (TypeError, ValueError):
             theta = math.nan
         if not math.isfinite(theta):
-            raise ConfigError(f"theta must be a finite number; got {self.theta!r}")
+            raise ConfigError(f"theta must be a finite number; got {describe(self.theta)}")
         object.__setattr__(self, "theta", theta)
 
 
 def _valve(channel: str) -> str:
     if channel not in ("opov_cmd_deg", "fpov_cmd_deg"):
         raise ConfigError(
-            f"an actuator effect's channel must be opov_cmd_deg or fpov_cmd_deg; got {channel!r}"
+            f"an actuator effect's channel must be opov_cmd_deg or fpov_cmd_deg; got "
+            f"{describe(channel)}"
         )
     return channel[:4].upper()
 

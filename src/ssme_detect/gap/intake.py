@@ -21,11 +21,19 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import check_positive
+from .._validate import check_memory, check_positive
 from ..errors import ConfigError, DataError, describe
+from ..fileio import check_csv_header
 from .units import convert
 
-__all__ = ["RealRuns", "hold_gaps", "read_runs", "resample"]
+__all__ = ["MAX_UPSAMPLE", "TIME_UNITS", "RealRuns", "hold_gaps", "read_runs", "resample"]
+
+TIME_UNITS: dict[str, float] = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
+"""Units the time column may be in, with their factor to seconds."""
+
+MAX_UPSAMPLE = 10.0
+"""Largest ratio of a run's own median sample interval to the model's that is resampled:
+beyond it the time column is more likely in another unit than the data that slow."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,14 +150,41 @@ def _hold(u: np.ndarray) -> tuple[np.ndarray, int]:
     return out, n_missing
 
 
+def _check_grid(name: str, t: np.ndarray, dt: float, n_cols: int, time_unit: str) -> None:
+    """Refuse a resampling that would invent most samples or not fit in memory."""
+    steps = np.diff(t)
+    step = float(np.median(steps)) if steps.size else 0.0
+    span = float(t[-1] - t[0]) if t.size else 0.0
+    if step > MAX_UPSAMPLE * dt:
+        n_out = int(span / dt) + 1
+        hint = ""
+        for unit, f in TIME_UNITS.items():
+            if unit != time_unit and 0.5 <= step * f / TIME_UNITS[time_unit] / dt <= 2.0:
+                hint = f" If t_s is in {unit}, say so (time unit {unit!r}, --time-unit {unit})."
+        raise DataError(
+            f"run {name!r}: its time column steps by {step:g} s (median, read as "
+            f"{time_unit}) where the model's interval dt is {dt:g} s, so resampling would turn "
+            f"{t.size:,} samples into {n_out:,}, {step / dt:.0f} times as many.{hint} If the "
+            "data really are that much slower than the model, give a larger dt."
+        )
+    check_memory(
+        (span / dt + 1) * max(n_cols, 1) * 8.0 * 3,
+        f"run {name!r}, whose time column spans {span:g} s, resampled at dt {dt:g} s",
+    )
+
+
 def _frames(path: Path, run_column: str) -> list[tuple[str, Any]]:
     import pandas as pd
 
     def read(f: Path) -> Any:
         try:
-            return pd.read_parquet(f) if f.suffix in (".parquet", ".pq") else pd.read_csv(f)
-        except (ValueError, OSError) as exc:  # pandas' EmptyDataError/ParserError are ValueErrors
-            raise DataError(f"cannot read {str(f)!r}: {exc}") from None
+            df = pd.read_parquet(f) if f.suffix in (".parquet", ".pq") else pd.read_csv(f)
+        except (ValueError, OSError, UnicodeDecodeError) as exc:  # EmptyDataError, ParserError
+            why = " ".join(str(exc).split())
+            raise DataError(f"cannot read {str(f)!r}: {why}") from None
+        if f.suffix == ".csv":
+            check_csv_header(f)
+        return df
 
     if path.is_dir():
         files = sorted(path.glob("*.csv"))
@@ -183,6 +218,7 @@ def read_runs(
     units: Mapping[str, tuple[str, str]] | None = None,
     run_column: str = "run",
     max_gap_s: float | None = None,
+    time_unit: str = "s",
 ) -> RealRuns:
     """Read real runs and put them on the model's grid (see the module notes).
 
@@ -203,8 +239,17 @@ def read_runs(
         The run column of a Parquet file.
     max_gap_s
         Longest gap between valid samples that is interpolated over [s].
+    time_unit
+        Unit of the ``t_s`` column: one of :data:`TIME_UNITS`. A run whose median interval
+        is more than :data:`MAX_UPSAMPLE` times ``dt`` is refused (a time column in
+        milliseconds read as seconds would be resampled a thousandfold), and so is one
+        whose grid would not fit in :func:`~ssme_detect._validate.memory_budget`.
     """
     dt = check_positive("dt", dt)
+    if time_unit not in TIME_UNITS:
+        raise ConfigError(f"time_unit must be one of {list(TIME_UNITS)}; got {describe(time_unit)}")
+    if "t_s" in dict(units or {}) and time_unit != "s":
+        raise ConfigError("give the time column's unit once: as time_unit or in units, not both")
     ins, outs = tuple(inputs), tuple(outputs)
     if not ins or not outs:
         raise ConfigError(f"inputs and outputs must name columns; got {ins} and {outs}")
@@ -228,18 +273,24 @@ def read_runs(
                 "to map names)"
             )
         try:
-            arr = df[need].to_numpy(dtype=np.float64)
+            arr = df[need].to_numpy(dtype=np.float64, copy=True)
         except (TypeError, ValueError):
             raise DataError(f"run {name!r}: columns {need} must be numeric") from None
+        arr[:, 0] *= TIME_UNITS[time_unit]
         applied = {}
         for col, pair in conv.items():
             if col not in need:
                 raise ConfigError(f"units names column {col!r}, which is not among {need}")
             if not (isinstance(pair, tuple | list) and len(pair) == 2):
-                raise ConfigError(f"units[{col!r}] must be (file unit, model unit); got {pair!r}")
+                raise ConfigError(
+                    f"units[{col!r}] must be (file unit, model unit); got {describe(pair)}"
+                )
             j = need.index(col)
             arr[:, j] = convert(arr[:, j], str(pair[0]), str(pair[1]))
             applied[col] = f"{pair[0]} -> {pair[1]}"
+        t_ok = arr[np.isfinite(arr[:, 0]), 0]
+        if t_ok.size >= 2 and np.all(np.diff(t_ok) > 0):  # resample() explains the rest
+            _check_grid(name, t_ok, dt, len(need) - 1, time_unit)
         grid, vals = resample(arr[:, 0], arr[:, 1:], dt, max_gap_s)
         if grid.size < 2:
             raise DataError(

@@ -121,7 +121,13 @@ def fit_model_error(
     basis = np.exp(-2j * np.pi * freq[:, None] * np.arange(n_taps)[None, :] * dt)  # (F, n_taps)
     rng = np.random.default_rng(seed)
     jitter = 1e-12 * float(np.trace(inv)) / inv.shape[0]
-    chol = np.linalg.cholesky(0.5 * (inv + inv.T) + jitter * np.eye(inv.shape[0]))
+    try:
+        chol = np.linalg.cholesky(0.5 * (inv + inv.T) + jitter * np.eye(inv.shape[0]))
+    except np.linalg.LinAlgError:
+        raise DataError(
+            "the inputs do not excite the model-error fit (they are constant or move too "
+            "little over the records)"
+        ) from None
     taps = coef.T.reshape(p, m, n_taps)
     mag = np.abs(np.einsum("ft,pmt->pmf", basis, taps))
     lo = np.empty_like(mag)

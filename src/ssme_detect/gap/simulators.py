@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 from .intake import RealRuns
 
 if TYPE_CHECKING:
@@ -207,4 +207,4 @@ def model_simulator(spec: str, real: RealRuns) -> tuple[Simulator, bool]:
         return engine_simulator(real.dt, real.outputs, real.inputs), True
     if spec.startswith("linked:"):
         return linked_simulator(spec.split(":", 1)[1], real), False
-    raise ConfigError(f"--model must be 'engine' or 'linked:PATH'; got {spec!r}")
+    raise ConfigError(f"--model must be 'engine' or 'linked:PATH'; got {describe(spec)}")

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 
 __all__ = ["UNITS", "convert", "dimension"]
 
@@ -60,7 +60,7 @@ def dimension(unit: str) -> str:
     try:
         return UNITS[unit][0]
     except KeyError:
-        raise ConfigError(f"unit must be one of {sorted(UNITS)}; got {unit!r}") from None
+        raise ConfigError(f"unit must be one of {sorted(UNITS)}; got {describe(unit)}") from None
 
 
 def convert(values: np.ndarray, from_unit: str, to_unit: str) -> np.ndarray:

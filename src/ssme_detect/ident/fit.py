@@ -364,7 +364,7 @@ def select_indices(
     IndexSelection
     """
     if criterion not in ("bic", "holdout"):
-        raise ConfigError(f"criterion must be 'bic' or 'holdout'; got {criterion!r}")
+        raise ConfigError(f"criterion must be 'bic' or 'holdout'; got {describe(criterion)}")
     du, dy, _, _ = _prepare(u, y, y0, u0)
     n_rec, n_samples, p = dy.shape
     m = du.shape[2]
