@@ -38,6 +38,7 @@ nav:
   - Benchmark: benchmark.md
   - Sim-to-real gap: gap.md
   - Command line: cli.md
+  - Files, outputs and bad input: files.md
   - Architecture: architecture.md
   - Theory:
       - Alpha-canonical form: theory/alpha-canonical.md
