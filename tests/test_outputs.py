@@ -384,3 +384,17 @@ def test_the_shipped_models_are_inputs_of_every_command(
     assert main(["faults", "--json", str(target)]) == 2
     assert "the package's shipped models" in _error(capsys)
     assert target.read_bytes() == before
+
+
+def test_diagnose_finds_it_cannot_write_before_any_training(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import ssme_detect.diagnose as mod
+
+    def no_work(*a, **k):  # type: ignore[no-untyped-def]
+        raise AssertionError("the diagnoser was loaded or trained before the check")
+
+    monkeypatch.setattr(mod, "default_diagnoser", no_work)
+    assert main(["diagnose", "--json", str(tmp_path / "nowhere" / "d.json")]) == 2
+    assert "does not exist" in _error(capsys)
+    assert list(tmp_path.iterdir()) == []

@@ -104,10 +104,15 @@ def test_bad_scheduler() -> None:
         run_benchmark({"name": "quick"})  # type: ignore[arg-type]
 
 
-def test_cli_quick_contract(tmp_path: Path) -> None:
+def test_cli_quick_contract(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out, rep = tmp_path / "b.json", tmp_path / "report"
-    assert main(["benchmark", "--quick", "--json", str(out), "--report", str(rep),
-                 "--no-progress"]) == 0  # fmt: skip
+    assert main(["benchmark", "--quick", "--json", str(out), "--report", str(rep)]) == 0
+    # issue 16: the progress bars went to stdout, mixed with the table
+    stdout, stderr = capsys.readouterr()
+    assert stdout.startswith("Campaign `quick` (seed 0)")  # the Markdown report, nothing else
+    assert "simulate:" not in stdout
+    for stage in ("simulate: 0/", "calibrate: ", "evaluate: "):
+        assert stage in stderr, stderr
     doc = json.loads(out.read_text())
     for key in ("detectors", "isolation", "severity", "n_scenarios", "engine_hours"):
         assert key in doc

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import ssme_detect
 from ssme_detect.classify import NETWORK_NAMES, TwoLevelClassifier, load_classifier, save_classifier
@@ -148,3 +150,18 @@ def test_a_0_1_classifier_is_refused_then_upgraded_exactly(
     pc, mr = windows("fpov", 55.0, 4, np.random.default_rng(5))
     np.testing.assert_array_equal(load_classifier(new).predict_proba(pc, mr),
                                   fitted.predict_proba(pc, mr))  # fmt: skip
+
+
+@settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(data=st.data())
+def test_any_edited_byte_of_a_classifier_is_refused(
+    fitted: TwoLevelClassifier, tmp_path: Path, data: st.DataObject
+) -> None:
+    blob = bytearray(save_classifier(fitted, tmp_path / "c.sdm").read_bytes())
+    i = data.draw(st.integers(0, len(blob) - 1))
+    blob[i] ^= data.draw(st.integers(1, 255))
+    (tmp_path / "e.sdm").write_bytes(bytes(blob))
+    with pytest.raises(DataError):
+        load_classifier(tmp_path / "e.sdm")

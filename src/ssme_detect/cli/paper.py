@@ -11,8 +11,9 @@ from ._app import app
 from ._common import SEED_MAX, JsonOpt, QuietOpt, console, emit, say_of, session
 from .diagnosis import DEMO_FAULTS, diagnose_table, run_diagnose
 
-DEMO_ESTIMATE_S = 60
-"""What ``demo`` says it takes with an empty cache on an idle 2-core machine (README)."""
+DEMO_ESTIMATE_S = 45
+"""What ``demo`` says it takes with an empty cache on a 2-core machine: 44.7 s measured with
+``time make demo`` on a fresh clone (README)."""
 
 _TRAINING = (
     "opov-stuck:45",
@@ -40,7 +41,7 @@ def demo(
     folders = {"--out": out, "--out (its reproduce/ folder)": out / "reproduce"}
     with session(quiet, files={"--json": json_path}, folders=folders) as rep:
         stage(
-            f"demo: about {DEMO_ESTIMATE_S} s on an idle 2-core machine the first time (the "
+            f"demo: about {DEMO_ESTIMATE_S} s on a 2-core machine the first time (the "
             "engine's kernels are compiled once, about half of it), a few seconds after that"
         )
         stage("simulating the paper profile, nominal and with the six training faults")
