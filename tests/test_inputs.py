@@ -302,7 +302,13 @@ def test_simulate_refuses_a_duplicated_inputs_column(
         (["gap", "--real", "r.csv", "--sim", "r.csv", "--units", "t_s=ms:s", "--time-unit", "ms"],
          ["--time-unit or --units t_s=..., not both"]),
         (["gap", "--real", "r.csv", "--model", "linked:missing.sdm"],
-         ["--model 'linked:missing.sdm': the file 'missing.sdm' does not exist"]),
+         ["--model 'linked:missing.sdm': 'missing.sdm' does not exist"]),
+        (["gap", "--real", "r.csv", "--model", "linked:/"],
+         ["--model 'linked:/': '/' is not a file"]),
+        (["gap", "--real", "r.csv", "--sim", "r.csv", "--outputs", "pc_psia,pc_psia"],
+         ["--outputs names ['pc_psia'] more than once"]),
+        (["gap", "--real", "r.csv", "--sim", "r.csv", "--units", "pc_psia=foo:psia"],
+         ["--units pc_psia=foo:psia: unit 'foo' is not one of"]),
     ],
 )  # fmt: skip
 def test_more_options_named_as_typed(

@@ -380,10 +380,11 @@ def test_the_shipped_models_are_inputs_of_every_command(
     from ssme_detect.cache import SHIPPED
 
     target = sorted(SHIPPED.glob("diagnoser-*.sdm"))[0]
-    before = target.read_bytes()
+    before, touched = target.read_bytes(), SHIPPED.stat().st_mtime_ns
     assert main(["faults", "--json", str(target)]) == 2
     assert "the package's shipped models" in _error(capsys)
     assert target.read_bytes() == before
+    assert SHIPPED.stat().st_mtime_ns == touched  # refused before any probe file was made
 
 
 def test_diagnose_finds_it_cannot_write_before_any_training(

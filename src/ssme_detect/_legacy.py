@@ -143,7 +143,12 @@ def read_legacy(path: str | Path) -> tuple[str, dict[str, Any], dict[str, np.nda
     except FileNotFoundError:
         raise DataError(f"model file {str(p)!r} does not exist") from None
     except (json.JSONDecodeError, UnicodeDecodeError, RecursionError, OSError) as exc:
-        raise DataError(f"{str(p)!r} is not a 0.1 model file (a JSON document): {exc}") from None
+        hint = ""
+        if p.suffix.lower() in (".npz", ".safetensors"):
+            hint = f"; give the JSON file beside it ({p.with_suffix('.json').name!r}?)"
+        raise DataError(
+            f"{str(p)!r} is not a 0.1 model file (a JSON document): {exc}{hint}"
+        ) from None
     schema = head.get("schema") if isinstance(head, dict) else None
     kinds = {
         "ssme-detect/linked-model/1": ("linked-model", "arrays"),

@@ -150,6 +150,7 @@ class OutputPlan:
         ]
         folders = [(o, check_path(o, p)) for o, p in self.folders.items() if p is not None]
         files = [(o, check_path(o, p)) for o, p in self.files.items() if p is not None]
+        self._check_against_inputs([*folders, *files])  # before any probe file is made
         for opt, p in folders:
             self._check_folder(opt, p)
             self._folders.append(_Folder(opt, p, p.exists()))
@@ -161,9 +162,8 @@ class OutputPlan:
             else:
                 self._check_file_in_folder(opt, p)
             self._files.append(_File(opt, p))
-        outs = [(f.option, f.final) for f in self._folders] + [
-            (f.option, f.final) for f in self._files
-        ]
+
+    def _check_against_inputs(self, outs: list[tuple[str, Path]]) -> None:
         for opt, p in outs:
             for iopt, ip in self._inputs:
                 if _same(p, ip) or (ip.exists() and p.exists() and os.path.samefile(p, ip)):
@@ -442,9 +442,10 @@ class OutputPlan:
         if self._token is not None:
             _ACTIVE.reset(self._token)
             self._token = None
-        if exc_type is None:
-            self.commit()
-        else:
+        try:
+            if exc_type is None:
+                self.commit()
+        finally:  # also when a Ctrl-C lands here, before commit() holds it off
             self.discard()
 
 

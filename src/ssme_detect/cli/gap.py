@@ -57,6 +57,7 @@ def gap(
     from ..gap.intake import TIME_UNITS, read_runs
     from ..gap.report import gap_markdown, write_gap_report
     from ..gap.simulators import model_simulator
+    from ..gap.units import UNITS
     from ..progress import stage
 
     if (sim is None) == (model is None):
@@ -84,6 +85,16 @@ def gap(
     for opt, text, cols in (("--inputs", inputs, ins), ("--outputs", outputs, outs)):
         if not cols:
             raise ConfigError(f"{opt} must name at least one column; got {describe(text)}")
+    for opt, cols in (("--inputs", ins), ("--outputs", outs)):
+        dup = sorted({c for c in cols if cols.count(c) > 1})
+        if dup:
+            raise ConfigError(f"{opt} names {dup} more than once")
+    for col, (a, b) in conv.items():
+        for unit in (a, b):
+            if unit not in UNITS:
+                raise ConfigError(
+                    f"--units {col}={a}:{b}: unit {unit!r} is not one of {sorted(UNITS)}"
+                )
     if set(ins) & set(outs):
         raise ConfigError(
             f"--inputs and --outputs share the columns {sorted(set(ins) & set(outs))}"
@@ -104,7 +115,8 @@ def gap(
         )
     linked_path = Path(model.removeprefix("linked:")) if model and model != "engine" else None
     if linked_path is not None and not linked_path.is_file():
-        raise ConfigError(f"--model {model!r}: the file {str(linked_path)!r} does not exist")
+        why = "is not a file" if linked_path.exists() else "does not exist"
+        raise ConfigError(f"--model {model!r}: {str(linked_path)!r} {why}")
     in_paths = {"--real": real, "--sim": sim, "--model": linked_path}
     with session(quiet, files={"--json": json_path}, folders={"--report": report}, inputs=in_paths):
         stage(f"reading the real runs ({real})")

@@ -253,6 +253,9 @@ def read_runs(
     ins, outs = tuple(inputs), tuple(outputs)
     if not ins or not outs:
         raise ConfigError(f"inputs and outputs must name columns; got {ins} and {outs}")
+    for what, cols in (("inputs", ins), ("outputs", outs)):
+        if len(set(cols)) != len(cols):
+            raise ConfigError(f"{what} name a column more than once; got {list(cols)}")
     if set(ins) & set(outs):
         raise ConfigError(
             f"a column cannot be both input and output: {sorted(set(ins) & set(outs))}"
