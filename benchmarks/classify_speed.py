@@ -20,9 +20,9 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPClassifier
 
 from ssme_detect.classify import TwoLevelClassifier
-from ssme_detect.fileio import provenance, write_json
-from ssme_detect.pipeline import default_linked_model
-from ssme_detect.reproduce import TRAINING, fault_windows
+from ssme_detect.core.fileio import provenance, write_json
+from ssme_detect.ssme.engine_residuals import default_linked_model
+from ssme_detect.ssme.reproduce import TRAINING, fault_windows
 
 
 def _best(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]

@@ -23,10 +23,10 @@ import time
 
 import numpy as np
 
+from ssme_detect.core.fileio import provenance, write_json
 from ssme_detect.detect import CUSUM, GLR, SPRT, GaussianShift, NPThreshold
-from ssme_detect.fileio import provenance, write_json
 from ssme_detect.ident.alpha import AlphaStructure, random_alpha_model
-from ssme_detect.residuals import StateVariableFilter
+from ssme_detect.residuals.generators import StateVariableFilter
 
 
 def _per_sample(fn, n: int, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]

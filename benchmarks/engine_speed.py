@@ -27,6 +27,7 @@ import time
 
 import numpy as np
 
+from ssme_detect.core.fileio import provenance, write_json
 from ssme_detect.engine import (
     CommandHistory,
     EngineModel,
@@ -40,7 +41,6 @@ from ssme_detect.engine import (
 )
 from ssme_detect.engine import layout as L
 from ssme_detect.engine.reference import integrate_reference
-from ssme_detect.fileio import provenance, write_json
 
 DURATION = 8.0
 DT_TICK = 0.02

@@ -6,7 +6,7 @@ the calibration against published figures, the time constants and the step respo
 ``<!-- BEGIN name -->`` and ``<!-- END name -->`` markers; ``--check`` (and the test
 ``tests/test_docs.py``) fails if any block differs from what the code gives now. The
 identification results in docs/identification.md come from ``ssme-detect identify``
-(``--write`` runs it; ``tests/ident/test_ssme.py`` checks them against its own run).
+(``--write`` runs it; ``tests/ssme/test_identification.py`` checks them against its own run).
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ import numpy as np
 
 from ssme_detect.engine import simulate
 from ssme_detect.engine.sensors import DEFAULT_NOISE
-from ssme_detect.scenarios import random_profile
+from ssme_detect.ssme.scenarios import random_profile
 
 INPUTS = ["opov_cmd_deg", "fpov_cmd_deg"]
 OUTPUTS = ["pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm"]

@@ -3,16 +3,16 @@
 ``make demo`` and the commands that use the default models (``reproduce``, ``diagnose``,
 ``benchmark``, ``gap --model engine``) read them from ``src/ssme_detect/shipped/`` instead
 of identifying and training them on first use (about four minutes on two cores). They are
-keyed like cache entries (:func:`ssme_detect.cache.cache_key`): by their settings and by a
+keyed like cache entries (:func:`ssme_detect.core.cache.cache_key`): by their settings and by a
 fingerprint of the code that makes them, so they are used only while that code is
-unchanged. ``tests/test_shipped.py`` fails when they are stale; then run
+unchanged. ``tests/ssme/test_shipped.py`` fails when they are stale; then run
 
     .venv/bin/python scripts/make_shipped_models.py
 
 and commit the folder. The script makes them through the same functions a user's first
-call runs (:func:`ssme_detect.pipeline.default_linked_model`,
-:func:`ssme_detect.diagnose.default_diagnoser`) with an empty cache, and replaces every
-earlier shipped file.
+call runs (:func:`ssme_detect.ssme.engine_residuals.default_linked_model`,
+:func:`ssme_detect.ssme.diagnoser_training.default_diagnoser`) with an empty cache, and
+replaces every earlier shipped file.
 """
 
 from __future__ import annotations
@@ -29,9 +29,9 @@ def main() -> int:
     """Make both models; return 0."""
     with tempfile.TemporaryDirectory(prefix="ssme-detect-ship-") as tmp:
         os.environ["SSME_DETECT_CACHE"] = tmp
-        from ssme_detect.cache import SHIPPED
-        from ssme_detect.diagnose import default_diagnoser
-        from ssme_detect.pipeline import default_linked_model
+        from ssme_detect.core.cache import SHIPPED
+        from ssme_detect.ssme.diagnoser_training import default_diagnoser
+        from ssme_detect.ssme.engine_residuals import default_linked_model
 
         for old in SHIPPED.glob("*.sdm"):
             old.unlink()

@@ -16,7 +16,7 @@ def model() -> EngineModel:
 @pytest.fixture(scope="session")
 def linked_model():  # type: ignore[no-untyped-def]
     """The default linked model (cached on disk, identified once otherwise)."""
-    from ssme_detect.pipeline import default_linked_model
+    from ssme_detect.ssme.engine_residuals import default_linked_model
 
     return default_linked_model()
 
@@ -24,7 +24,7 @@ def linked_model():  # type: ignore[no-untyped-def]
 def _reencode(path, schema, edit):  # type: ignore[no-untyped-def]
     """Rewrite the artefact at ``path`` with ``edit(doc, arrays)`` applied and a *valid*
     digest: a hostile edit that the digest cannot catch, for the loaders' own checks."""
-    from ssme_detect.artefact import decode_artefact, encode_artefact
+    from ssme_detect.core.artefact import decode_artefact, encode_artefact
 
     doc, arrays = decode_artefact(path.read_bytes(), schema)
     arrays = {k: v.copy() for k, v in arrays.items()}

@@ -374,7 +374,7 @@ def test_cache_dir_falls_back_when_home_is_unusable(
 
 def test_diagnosis_command_writes_its_measurements(tmp_path: Path) -> None:
     # a small draw (the defaults take minutes): the numbers are checked in
-    # tests/test_diagnose.py; here the command, its JSON and its table
+    # tests/ssme/test_diagnoser_training.py; here the command, its JSON and its table
     out = tmp_path / "diag.json"
     argv = ["diagnosis", "--n-train", "20", "--n-calibration", "20", "--n-test", "5",
             "--n-grid", "2", "--json", str(out)]  # fmt: skip
@@ -382,6 +382,9 @@ def test_diagnosis_command_writes_its_measurements(tmp_path: Path) -> None:
     doc = _strict_json(out)
     assert {"grid", "random", "withheld", "none", "baseline", "training"} <= set(doc)
     assert [g["profile"] for g in doc["grid"]] == ["corner-sweep-a", "corner-sweep-b"]
-    assert 0.0 <= doc["random"]["interval_coverage"] <= 1.0
+    # the coverage is a share of the severity windows: k of n for a whole k
+    cov, n = doc["random"]["interval_coverage"], doc["random"]["interval_windows"]
+    assert n > 0
+    assert cov * n == pytest.approx(round(cov * n), abs=1e-9)
     assert doc["withheld"]["mode"] == "sensor-bias:pc_psia"
     assert doc["provenance"]["config"]["n_train"] == 20

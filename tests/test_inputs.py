@@ -17,9 +17,9 @@ import pytest
 
 from ssme_detect import Scenario, simulate, simulate_batch
 from ssme_detect.cli import main
+from ssme_detect.core.errors import ConfigError, DataError, FaultSpecError, describe
+from ssme_detect.core.intake import read_runs
 from ssme_detect.detect import CUSUM, GLR, GaussianShift, NPThreshold
-from ssme_detect.errors import ConfigError, DataError, FaultSpecError, describe
-from ssme_detect.gap.intake import read_runs
 
 INPUTS = ("opov_cmd_deg", "fpov_cmd_deg")
 OUTPUTS = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")
@@ -332,7 +332,7 @@ def test_a_damaged_saved_model_is_named_with_the_option(
 
 
 def test_a_blank_line_or_a_huge_cell_in_a_csv_header(tmp_path: Path) -> None:
-    from ssme_detect.fileio import check_csv_header
+    from ssme_detect.core.fileio import check_csv_header
 
     f = tmp_path / "a.csv"
     f.write_text("\n\nt_s,opov_cmd_deg,fpov_cmd_deg,fpov_cmd_deg\n0,1,2,3\n")

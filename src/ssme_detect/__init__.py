@@ -7,9 +7,17 @@ organised as the paper's data flow: ``engine`` (the nonlinear process) -> ``iden
 ``classify``; ``bench`` and ``gap`` compose them.
 """
 
-from ._version import __version__
-from .data import Run, RunBatch
-from .engine import (
+from ssme_detect._version import __version__
+from ssme_detect.core.data import Run, RunBatch
+from ssme_detect.core.errors import (
+    ConfigError,
+    DataError,
+    FaultSpecError,
+    SimulationError,
+    SSMEDetectError,
+)
+from ssme_detect.core.plant import Plant
+from ssme_detect.engine import (
     EngineModel,
     EngineParameters,
     Scenario,
@@ -19,14 +27,6 @@ from .engine import (
     simulate_batch,
     trim,
 )
-from .errors import (
-    ConfigError,
-    DataError,
-    FaultSpecError,
-    SimulationError,
-    SSMEDetectError,
-)
-from .plant import Plant
 
 __all__ = [
     "ConfigError",

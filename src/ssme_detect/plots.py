@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from .data import Run
-from .fileio import atomic_write
+from ssme_detect.core.data import Run
+from ssme_detect.core.fileio import atomic_write
 
 __all__ = ["plot_model_comparison", "plot_runs"]
 

@@ -1,9 +1,9 @@
 """Converting models saved by ssme-detect 0.1, and describing any artefact file.
 
 :func:`upgrade_artefact` reads a model of the 0.1 two-file format (a JSON document with a
-``.npz`` or ``.safetensors`` file beside it; :mod:`ssme_detect._legacy`), rebuilds it, so
+``.npz`` or ``.safetensors`` file beside it; :mod:`ssme_detect.core._legacy`), rebuilds it, so
 every field is checked as a freshly loaded model's would be, and saves it as one verified
-artefact (:mod:`ssme_detect.artefact`). The 0.1 format verified its side file but not its
+artefact (:mod:`ssme_detect.core.artefact`). The 0.1 format verified its side file but not its
 JSON, so converting is a statement that the JSON is trusted: re-creating the model with
 this version is the safer way, and the command line says so.
 
@@ -18,14 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 
 __all__ = ["describe_artefact", "upgrade_artefact"]
 
 
 def _linked(doc: dict[str, Any], arrays: dict[str, np.ndarray], where: str) -> Any:
-    from .artefact import Fields
-    from .ident.linked import LinkedModel
+    from ssme_detect.core.artefact import Fields
+    from ssme_detect.ident.linked import LinkedModel
 
     return LinkedModel._from_fields(Fields(doc, arrays, where))
 
@@ -47,9 +47,9 @@ def upgrade_artefact(old: str | Path, new: str | Path) -> tuple[str, Path]:
     ConfigError
         When ``new`` is ``old`` or one of its side files.
     """
-    from ._legacy import read_legacy, side_files
-    from .artefact import check_artefact_path
-    from .fileio import check_path
+    from ssme_detect.core._legacy import read_legacy, side_files
+    from ssme_detect.core.artefact import check_artefact_path
+    from ssme_detect.core.fileio import check_path
 
     src, dst = check_path("old", old), check_path("new", new)
     check_artefact_path("new", dst)
@@ -62,14 +62,14 @@ def upgrade_artefact(old: str | Path, new: str | Path) -> tuple[str, Path]:
         obj: Any = _linked(doc, arrays, where)
         return kind, obj.save(dst)
     if kind == "detector":
-        from .detect.store import detector_from, save_detector
+        from ssme_detect.detect.store import detector_from, save_detector
 
         return kind, save_detector(detector_from(doc, arrays, where), dst)
     if kind == "classifier":
-        from .classify.store import classifier_from, save_classifier
+        from ssme_detect.classify.store import classifier_from, save_classifier
 
         return kind, save_classifier(classifier_from(doc, arrays, where), dst)
-    from .classify.diagnoser_store import diagnoser_from, save_diagnoser
+    from ssme_detect.ssme.diagnoser_store import diagnoser_from, save_diagnoser
 
     ldoc = doc.get("linked_model")
     if not isinstance(ldoc, dict):
@@ -94,9 +94,10 @@ def describe_artefact(path: str | Path) -> dict[str, Any]:
     Raises
     ------
     DataError
-        For a damaged, foreign or 0.1-format file (:func:`~ssme_detect.artefact.read_artefact`).
+        For a damaged, foreign or 0.1-format file
+        (:func:`~ssme_detect.core.artefact.read_artefact`).
     """
-    from .artefact import read_artefact
+    from ssme_detect.core.artefact import read_artefact
 
     p = Path(path)
     doc, arrays = read_artefact(p, _SCHEMAS)

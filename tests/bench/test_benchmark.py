@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from ssme_detect.bench.benchmark import run_benchmark
 from ssme_detect.bench.campaign import CampaignSettings
 from ssme_detect.cli import main
-from ssme_detect.errors import ConfigError
+from ssme_detect.core.errors import ConfigError
 
 TINY = CampaignSettings(
     name="tiny",
@@ -47,8 +48,13 @@ def test_every_detector_reports_the_contract(tiny: dict) -> None:  # type: ignor
     for d in tiny["detectors"].values():
         assert set(CONTRACT) <= set(d)
         assert 0.0 <= d["missed_rate"] <= 1.0
+        # the rate and its Garwood 95 % interval follow from the count and the engine-hours
+        # (exact Poisson limits: chi2 quantiles of 2k and 2k + 2 degrees of freedom, halved)
+        k, hours = d["false_alarms"], tiny["engine_hours"]
+        assert d["far_per_hour"] == pytest.approx(k / hours)
         lo, hi = d["far_ci_per_hour"]
-        assert lo <= d["far_per_hour"] <= hi
+        assert lo == pytest.approx(0.5 * chi2.ppf(0.025, 2 * k) / hours if k else 0.0)
+        assert hi == pytest.approx(0.5 * chi2.ppf(0.975, 2 * k + 2) / hours)
         if d["delay_to_bound"] is not None:
             assert d["bound_delay_s"] is not None
     assert tiny["n_scenarios"] == len(TINY.conditions()) * 6

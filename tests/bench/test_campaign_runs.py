@@ -13,8 +13,8 @@ from ssme_detect.bench.campaign import (
     nominal_seeds,
 )
 from ssme_detect.bench.runs import fault_runs, nominal_runs, nominal_truth, sensor_model
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.engine.simulate import COLUMNS, Scenario, simulate_batch
-from ssme_detect.errors import ConfigError
 
 SMALL = CampaignSettings(
     profiles=("paper", "steady:104"),

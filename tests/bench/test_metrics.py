@@ -13,7 +13,7 @@ from ssme_detect.bench.metrics import (
     roc,
     summarise_delays,
 )
-from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 
 
 def test_delays_count_from_binding_and_sort_out_early_and_missed_runs() -> None:

@@ -10,7 +10,7 @@ import pytest
 from ssme_detect.classify.conformal import conformal_quantile
 from ssme_detect.classify.ensemble import SeverityEnsemble
 from ssme_detect.classify.openset import MahalanobisGate
-from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 
 
 def test_conformal_quantile_is_the_finite_sample_order_statistic() -> None:

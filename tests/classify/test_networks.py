@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from ssme_detect.classify import FeedForward
-from ssme_detect.errors import ConfigError
+from ssme_detect.core.errors import ConfigError
 
 
 def _sigmoid(u: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from ssme_detect.classify import (
     fault_probabilities,
     weighted_severity,
 )
-from ssme_detect.errors import ConfigError
+from ssme_detect.core.errors import ConfigError
 
 FPOV = (53.0, 57.0, 59.5)
 

@@ -9,7 +9,7 @@ from sklearn.exceptions import NotFittedError
 from sklearn.model_selection import StratifiedKFold, cross_val_score
 
 from ssme_detect.classify import NeuralFaultClassifier, TwoLevelClassifier
-from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 
 Data = tuple[np.ndarray, np.ndarray, list[str], np.ndarray]
 

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 import ssme_detect
 from ssme_detect.classify import NETWORK_NAMES, TwoLevelClassifier, load_classifier, save_classifier
 from ssme_detect.classify.store import SCHEMA
-from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 
 Windows = Callable[[str, float, int, np.random.Generator], tuple[np.ndarray, np.ndarray]]
 
@@ -132,7 +132,7 @@ def test_a_0_1_classifier_is_refused_then_upgraded_exactly(
 ) -> None:
     from safetensors.torch import save
 
-    from ssme_detect.artefact import LegacyArtefactError, decode_artefact
+    from ssme_detect.core.artefact import LegacyArtefactError, decode_artefact
     from ssme_detect.upgrade import upgrade_artefact
 
     doc, _ = decode_artefact(save_classifier(fitted, tmp_path / "c.sdm").read_bytes(), SCHEMA)

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from ssme_detect.classify import input_scaling, train_network
-from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 
 
 def _problem(n: int = 60, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -15,7 +15,7 @@ import torch
 
 from ssme_detect.classify import NETWORK_NAMES, TwoLevelClassifier
 from ssme_detect.classify.levels import network_seed
-from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 
 Windows = Callable[[str, float, int, np.random.Generator], tuple[np.ndarray, np.ndarray]]
 Data = tuple[np.ndarray, np.ndarray, list[str], np.ndarray]

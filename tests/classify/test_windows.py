@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from ssme_detect.classify.windows import AlarmWindows
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.engine.profiles import steady_profile
-from ssme_detect.errors import ConfigError, DataError
-from ssme_detect.scenarios import draw_cases, simulate_cases
+from ssme_detect.ssme.scenarios import draw_cases, simulate_cases
 
 COV = np.array([[1.0, 0.4], [0.4, 2.0]])
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.detect import CUSUM, GaussianShift
 from ssme_detect.detect.bank import DetectorBank
-from ssme_detect.errors import ConfigError
 
 
 def _shifts() -> tuple[GaussianShift, GaussianShift]:
@@ -49,3 +49,38 @@ def test_bad_members() -> None:
         DetectorBank([CUSUM(a, 1.0), CUSUM(GaussianShift.scalar(1.0), 1.0)])
     with pytest.raises(ConfigError, match="one name per member"):
         DetectorBank([CUSUM(a, 1.0)], names=("x", "y"))
+
+
+def test_the_block_path_equals_the_per_sample_recursion_with_many_restarts() -> None:
+    """The bank runs its members' compiled blocks and re-runs a stream after each alarm;
+    the result must be the per-sample recursion's (``update``), restarts, gaps and all."""
+    from ssme_detect.detect import GLR, MEWMA
+
+    rng = np.random.default_rng(4)
+    a, _ = _shifts()
+    r = rng.standard_normal((3, 2000, 2)) + np.r_[0.3, -0.2]
+    r[1, 500:520] = np.nan
+    members = [
+        CUSUM(a, 3.0, two_sided=True),
+        MEWMA(np.eye(2), 0.2, 9.0),
+        GLR(np.eye(2), 12.0, window=8),
+    ]
+    bank = DetectorBank(members, names=("cusum", "mewma", "glr"))
+    batch = bank.run(r)
+    assert batch.alarm.sum() > 100  # restarts are exercised
+    for i in range(3):
+        bank.reset()
+        hits = [k for k in range(2000) if bank.update(r[i, k]) is not None]
+        assert hits == list(np.flatnonzero(batch.alarm[i]))
+    bank.reset()
+    chunks = [bank.run(r[:, k : k + 333], carry=True) for k in range(0, 2000, 333)]
+    np.testing.assert_array_equal(np.concatenate([c.alarm for c in chunks], axis=1), batch.alarm)
+    np.testing.assert_allclose(
+        np.concatenate([c.statistic for c in chunks], axis=1), batch.statistic
+    )
+
+
+def test_the_bank_is_exported() -> None:
+    import ssme_detect.detect as detect
+
+    assert detect.DetectorBank is DetectorBank

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.detect import CUSUM, GaussianShift, llr_cusum_arl, siegmund_arl
 from ssme_detect.detect.arl import threshold_for_arl0
-from ssme_detect.errors import ConfigError, DataError
 
 
 def test_integral_equation_reproduces_the_published_values() -> None:
@@ -177,3 +177,35 @@ def test_a_dropout_right_after_an_alarm_holds_the_restarted_statistic() -> None:
     assert alarms[1] is None
     assert det._state is not None
     assert det._state["stat"][0] == 0.0
+
+
+@pytest.mark.parametrize("b", [7.6, 8.7, 10.0, 15.0, 40.0])
+def test_from_arl0_serves_any_shift_size(b: float) -> None:
+    """Above about 7.5 sigma scipy's bracket failed; now the threshold is the floor or a root,
+    and the mean time to false alarm is never below the target."""
+    from ssme_detect.detect.arl import H_FLOOR, achieved_arl0
+
+    for target in (9.0e4, 1.0e7):
+        det = CUSUM.from_arl0(GaussianShift.scalar(b), target)
+        assert det.h >= H_FLOOR
+        got = achieved_arl0(det.h, b)
+        if det.h > H_FLOOR:
+            assert got == pytest.approx(target, rel=1e-6)
+        else:  # the one-sample test: 1 / Phi(-b/2) at least the target
+            assert got >= target
+
+
+def test_the_floor_threshold_alarms_at_the_one_sample_rate() -> None:
+    """b = 6 asks for ARL0 = 500 but 1/Phi(-3) = 741 samples already: a floor threshold whose
+    false-alarm rate per sample, counted on 2e6 samples, is Phi(-3) (binomial error)."""
+    from scipy.stats import norm
+
+    from ssme_detect.detect.arl import H_FLOOR
+
+    det = CUSUM.from_arl0(GaussianShift.scalar(6.0), 500.0)
+    assert det.h == H_FLOOR
+    rng = np.random.default_rng(11)
+    n = 2_000_000
+    alarms = int(det.run(rng.standard_normal((n, 1))).alarm.sum())
+    p = float(norm.sf((H_FLOOR + 18.0) / 6.0))  # P(one-sample LLR >= h) from the zero state
+    assert abs(alarms - n * p) <= 4.0 * np.sqrt(n * p * (1 - p))

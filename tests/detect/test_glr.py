@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.detect.glr import GLR
-from ssme_detect.errors import ConfigError, DataError
 
 
 def test_fixed_onset_statistic_is_chi_square_without_a_fault() -> None:
@@ -133,3 +133,28 @@ def test_estimate_of_an_all_dropout_window_is_a_clear_error() -> None:
     r = np.full((30, 1), np.nan)
     with pytest.raises(DataError, match="no usable sample"):
         GLR(np.eye(1), 10.0, window=20).estimate(r, 29)
+
+
+def test_an_ill_conditioned_covariance_keeps_every_window_and_the_fast_path() -> None:
+    """Condition 1.7e8 over 22 channels: singularity was judged against the window's
+    largest C, so windows 1-8 were dropped and a step left its fast projection path."""
+    rng = np.random.default_rng(0)
+    q, _ = np.linalg.qr(rng.standard_normal((22, 22)))
+    ev = np.logspace(0, np.log10(1.7e8), 22)[::-1] * 1e-6
+    cov = (q * ev) @ q.T
+    glr = GLR(cov, 30.0, window=50)
+    assert glr._first == 0
+    assert glr._is_step
+    r = rng.multivariate_normal(np.zeros(22), cov, size=600)
+    # a jump of 6 standard deviations along the least-noisy direction, from sample 300
+    r[300:] += 6.0 * np.sqrt(ev[-1]) * q[:, -1]
+    fast = glr.run(r)
+    general = GLR(cov, 30.0, window=50)
+    general._is_step = False  # the aligned-sum path, exact for any signature
+    np.testing.assert_allclose(fast.statistic, general.run(r).statistic, rtol=1e-6, atol=1e-6)
+    first = (
+        int(np.argmax(fast.alarm[0, 300:]))
+        if fast.alarm.ndim == 2
+        else int(np.argmax(fast.alarm[300:]))
+    )
+    assert 0 <= first <= 5  # 2 ln Lambda grows by 36 a sample: over 30 within a few samples

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.detect import CUSUM, GaussianShift, KalmanInnovations, NPThreshold, mmae_bank
-from ssme_detect.errors import ConfigError, DataError
 from ssme_detect.ident.alpha import AlphaModel, AlphaStructure, random_alpha_model
 
 

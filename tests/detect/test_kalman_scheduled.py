@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.detect.kalman_scheduled import ScheduledKalman
 from ssme_detect.engine.sensors import DEFAULT_NOISE
 from ssme_detect.engine.simulate import Scenario, simulate_batch
-from ssme_detect.errors import ConfigError, DataError
-from ssme_detect.pipeline import engine_residuals
+from ssme_detect.ssme.engine_residuals import engine_residuals
 
 R = np.array([DEFAULT_NOISE[c] ** 2 for c in ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")])
 

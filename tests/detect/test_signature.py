@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.detect import GLR, fault_signature
-from ssme_detect.errors import ConfigError
 from ssme_detect.ident.alpha import AlphaStructure, random_alpha_model
-from ssme_detect.residuals import StateSpaceModel
+from ssme_detect.residuals.generators import StateSpaceModel
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.detect import SPRT, GaussianShift, wald_asn
-from ssme_detect.errors import ConfigError
 
 ALPHA = BETA = 0.01
 N_RUNS = 20_000

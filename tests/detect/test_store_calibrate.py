@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.detect import (
     CUSUM,
     GLR,
@@ -20,7 +21,6 @@ from ssme_detect.detect import (
 )
 from ssme_detect.detect.arl import llr_cusum_arl
 from ssme_detect.detect.store import SCHEMA
-from ssme_detect.errors import ConfigError, DataError
 
 COV = np.array([[1.5, 0.2], [0.2, 0.8]])
 SHIFT = GaussianShift(np.array([0.7, -0.4]), COV)
@@ -102,3 +102,50 @@ def test_rate_calibration_refuses_short_records_and_bad_brackets() -> None:
     r = np.random.default_rng(0).normal(size=(10, 20000, 1))  # 2.2 h
     with pytest.raises(ConfigError, match="raise hi"):
         calibrate_rate(lambda h: CUSUM(GaussianShift.scalar(1.0), h), r, 0.04, 5.0, 0.1, 0.2)
+
+
+def test_per_sample_calibration_without_a_bracket_is_minimal_and_holds_on_fresh_records() -> None:
+    """1 % per sample on white chi-square residuals: the threshold is the smallest with at
+    most floor(0.01 n) alarms, and fresh records alarm at 1 % within the binomial error."""
+    rng = np.random.default_rng(21)
+    cov = np.diag([1.0, 2.0, 0.5])
+    chol = np.linalg.cholesky(cov)
+    train = rng.standard_normal((20, 1000, 3)) @ chol.T
+    cal = calibrate_rate(
+        lambda h: NPThreshold(cov, 0.5, threshold=h), train, per="sample", target=0.01
+    )
+    assert cal.per == "sample"
+    assert cal.allowed == 200
+    assert cal.n_alarms <= 200
+    lower = NPThreshold(cov, 0.5, threshold=cal.threshold * (1 - 1e-6))
+    assert int(lower.run(train).alarm.sum()) > 200  # minimal: just below, too many
+    fresh = rng.standard_normal((50, 1000, 3)) @ chol.T
+    rate, _, exposure = false_alarm_rate(cal.detector, fresh, per="sample")
+    assert exposure == 50_000
+    # the calibrated threshold is the 99 % quantile of 20,000 samples: its own sampling
+    # error (sd of a quantile ~ sqrt(p(1-p)/n)) adds to the binomial error of the check
+    se = np.sqrt(0.01 * 0.99 / 50_000) + np.sqrt(0.01 * 0.99 / 20_000)
+    assert abs(rate - 0.01) <= 4 * se
+
+
+def test_a_scoring_window_counts_only_its_samples_and_the_detector_warms_up_before_it() -> None:
+    rng = np.random.default_rng(5)
+    r = rng.standard_normal((30, 600, 1))
+    r[:, :100] += 3.0  # a start-up transient, outside the scored range
+    make = lambda h: CUSUM(GaussianShift.scalar(1.0), h)  # noqa: E731
+    whole = calibrate_rate(make, r, 0.04, 0.02, per="sample")
+    scored = calibrate_rate(make, r, 0.04, 0.02, per="sample", samples=(100, 600))
+    assert scored.exposure == 30 * 500
+    assert scored.threshold < whole.threshold  # the transient no longer sets it
+    rate, _, _ = false_alarm_rate(scored.detector, r, per="sample", samples=(100, 600))
+    assert rate <= 0.02
+    with pytest.raises(ConfigError, match="samples must select a non-empty range"):
+        calibrate_rate(make, r, 0.04, 0.02, per="sample", samples=(500, 100))
+    with pytest.raises(ConfigError, match="per must be 'sample' or 'hour'"):
+        calibrate_rate(make, r, 0.04, 0.02, per="minute")
+
+
+def test_a_make_whose_statistic_depends_on_the_threshold_is_refused() -> None:
+    r = np.random.default_rng(0).standard_normal((5, 2000, 1))
+    with pytest.raises(ConfigError, match="make\\(h\\) must change only the threshold"):
+        calibrate_rate(lambda h: CUSUM(GaussianShift.scalar(h), 5.0), r, 0.04, 0.01, per="sample")

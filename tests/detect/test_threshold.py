@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.detect import NPThreshold
-from ssme_detect.errors import ConfigError, DataError
 from ssme_detect.ident.alpha import AlphaStructure, random_alpha_model
-from ssme_detect.residuals import StateSpaceModel, StateVariableFilter
+from ssme_detect.residuals.generators import StateSpaceModel, StateVariableFilter
 
 COV = np.array(
     [[4.0, 1.2, 0.0, 0.3], [1.2, 1.0, 0.1, 0.0], [0.0, 0.1, 2.0, 0.5], [0.3, 0.0, 0.5, 1.5]]

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.engine import EngineModel, EngineParameters, simulate, trim
 from ssme_detect.engine import layout as L
-from ssme_detect.errors import ConfigError
 
 # (output, published value, relative tolerance)
 PUBLISHED_104_5 = [

@@ -23,7 +23,8 @@ import math
 import numpy as np
 import pytest
 
-from ssme_detect.data import Run
+from ssme_detect.core.data import Run
+from ssme_detect.core.errors import ConfigError, FaultSpecError
 from ssme_detect.engine import FAULT_MODES, CommandHistory, EngineModel, simulate
 from ssme_detect.engine import layout as L
 from ssme_detect.engine.faults import (
@@ -35,7 +36,6 @@ from ssme_detect.engine.faults import (
     parse_faults,
 )
 from ssme_detect.engine.simulate import ControllerSettings, IntegratorSettings
-from ssme_detect.errors import ConfigError, FaultSpecError
 
 TICK = ControllerSettings().dt_s  # 0.02 s, the 50 Hz controller period
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)  # ROS2 (Verwer et al. 1999)

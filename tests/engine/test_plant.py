@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError, DataError
+from ssme_detect.core.plant import Plant
 from ssme_detect.engine import EngineModel, SensorModel, SSMEPlant
 from ssme_detect.engine import layout as L
-from ssme_detect.errors import ConfigError, DataError
-from ssme_detect.plant import Plant
 
 # Source: the calibration's design point, SSME at 104.5% RPL, MR 6.03
 # (ssme-public-figures.md): Pc 2870 psia, HPFTP 34,360 rpm, HPOTP 22,220 rpm.

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.engine import (
     CommandHistory,
     RequestProfile,
@@ -15,7 +16,6 @@ from ssme_detect.engine import (
     steady_profile,
 )
 from ssme_detect.engine.trim import MR_RANGE, POWER_RANGE
-from ssme_detect.errors import ConfigError, DataError
 
 
 def test_paper_profile_break_points() -> None:

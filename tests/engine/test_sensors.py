@@ -16,9 +16,9 @@ import math
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.engine import DEFAULT_NOISE, SensorModel, simulate
 from ssme_detect.engine.faults import parse_fault
-from ssme_detect.errors import ConfigError
 
 CHANNELS = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")
 # a rated-power-like operating point, the value only sets the level the noise rides on

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.engine import CommandHistory, EngineModel, simulate
 from ssme_detect.engine import layout as L
-from ssme_detect.errors import ConfigError
 
 DT = 0.01
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.engine import COLUMNS, EngineModel, simulate, simulate_batch
 from ssme_detect.engine.profiles import CommandHistory
-from ssme_detect.errors import ConfigError
 
 
 def test_paper_run_has_200_samples_on_the_grid(model: EngineModel) -> None:

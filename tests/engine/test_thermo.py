@@ -27,6 +27,7 @@ import cantera  # noqa: F401  (the recipe needs Cantera; fail loudly, do not ski
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import DataError
 from ssme_detect.engine import thermo
 from ssme_detect.engine.thermo import (
     CP,
@@ -40,7 +41,6 @@ from ssme_detect.engine.thermo import (
     lookup,
     lookup_scalar,
 )
-from ssme_detect.errors import DataError
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
 import make_thermo_table as gen

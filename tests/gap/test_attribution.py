@@ -9,7 +9,7 @@ from ssme_detect.engine import simulate
 from ssme_detect.engine.sensors import DEFAULT_NOISE
 from ssme_detect.gap.attribution import attribute, candidates
 from ssme_detect.gap.effects import EFFECTS, effect
-from ssme_detect.residuals import StateSpaceModel
+from ssme_detect.residuals.generators import StateSpaceModel
 
 INPUTS = ("opov_cmd_deg", "fpov_cmd_deg")
 OUTPUTS = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")
@@ -163,7 +163,7 @@ def test_a_dropout_does_not_spread_through_a_filter_candidate(runs) -> None:  # 
 
 
 def test_input_effects_without_a_simulator_are_refused(runs) -> None:  # type: ignore[no-untyped-def]
-    from ssme_detect.errors import ConfigError
+    from ssme_detect.core.errors import ConfigError
 
     u, y = runs
     cands, _ = candidates(INPUTS, OUTPUTS, resimulate=True)
@@ -176,7 +176,7 @@ def test_input_effects_without_a_simulator_are_refused(runs) -> None:  # type: i
 
 
 def test_noise_var_is_checked(runs) -> None:  # type: ignore[no-untyped-def]
-    from ssme_detect.errors import ConfigError
+    from ssme_detect.core.errors import ConfigError
     from ssme_detect.gap import RealRuns, diagnose_gap
 
     u, y = runs

@@ -12,7 +12,7 @@ from ssme_detect.cli import main
 from ssme_detect.engine import simulate
 from ssme_detect.engine.sensors import DEFAULT_NOISE
 from ssme_detect.gap.effects import effect
-from ssme_detect.scenarios import random_profile
+from ssme_detect.ssme.scenarios import random_profile
 
 INPUTS = ["opov_cmd_deg", "fpov_cmd_deg"]
 OUTPUTS = ["pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm"]
@@ -118,8 +118,8 @@ def test_gap_with_the_engine_model_names_a_hidden_actuator_lag(tmp_path: Path) -
 
 
 def test_a_hidden_turbine_efficiency_loss_is_found_with_the_engine() -> None:
+    from ssme_detect.core.intake import RealRuns
     from ssme_detect.gap.diagnosis import diagnose_gap
-    from ssme_detect.gap.intake import RealRuns
     from ssme_detect.gap.simulators import EngineSimulator
 
     rng = np.random.default_rng(6)

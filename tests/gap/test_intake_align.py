@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.engine import simulate
-from ssme_detect.errors import ConfigError, DataError
 from ssme_detect.gap import align_runs, convert, estimate_lag, read_runs, resample
 from ssme_detect.gap.align import shift
 

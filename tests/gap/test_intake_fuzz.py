@@ -3,7 +3,7 @@
 Hypothesis writes CSV files that are damaged in the ways real exports are (random bytes,
 cut lines, text in numeric columns, repeated or missing headers, time stamps out of order,
 repeated, in other units, gaps, NaN and infinities) and checks that
-:func:`~ssme_detect.gap.intake.read_runs` either returns runs on the model's grid or
+:func:`~ssme_detect.core.intake.read_runs` either returns runs on the model's grid or
 raises the package's DataError / ConfigError: never pandas', numpy's or a MemoryError.
 """
 
@@ -17,8 +17,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ssme_detect.errors import ConfigError, DataError
-from ssme_detect.gap.intake import read_runs
+from ssme_detect.core.errors import ConfigError, DataError
+from ssme_detect.core.intake import read_runs
 
 INPUTS = ("u1",)
 OUTPUTS = ("y1", "y2")

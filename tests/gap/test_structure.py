@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 from scipy.stats import norm
 
 from ssme_detect.gap.structure import structure_z
@@ -47,6 +46,10 @@ def test_a_huge_leftover_gives_a_finite_z_and_bad_input_nan() -> None:
     assert math.isnan(structure_z(np.full((2, 50), np.nan), 1.0))
     gappy = e.copy()
     gappy[:, 10:30] = np.nan  # gaps leave the other samples' segments
-    assert structure_z(gappy, 1.0) == pytest.approx(structure_z(gappy, 1.0))
+    z_gappy = structure_z(gappy, 1.0)
+    assert math.isfinite(z_gappy)
+    assert z_gappy < 3.0  # white noise with gaps is still white
+    # the gap's samples are left out: the same offset on fewer samples is less evidence
+    assert structure_z(e + 0.5, 1.0) > structure_z(gappy + 0.5, 1.0)
     assert math.isfinite(structure_z(gappy + 0.5, 1.0))
     assert structure_z(gappy + 0.5, 1.0) > 3.0

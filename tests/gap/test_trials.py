@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.engine.sensors import DEFAULT_NOISE
-from ssme_detect.errors import ConfigError
 from ssme_detect.gap.effects import EFFECTS
 from ssme_detect.gap.hidden import HiddenEffect, equivalent, hidden_outputs
 from ssme_detect.gap.simulators import EngineSimulator

@@ -11,7 +11,7 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.ident import AlphaModel, AlphaStructure, random_alpha_model, similarity_transform
 
 PROPS = settings(derandomize=True, max_examples=40, deadline=None)
@@ -224,7 +224,7 @@ def test_dict_round_trip_through_json() -> None:
 
 
 def test_a_point_model_serves_the_residual_generators() -> None:
-    from ssme_detect.residuals import ScheduledModel
+    from ssme_detect.residuals.generators import ScheduledModel
 
     model = random_alpha_model(AlphaStructure((1, 1), 1), 0)
     assert isinstance(model, ScheduledModel)
@@ -242,7 +242,7 @@ def test_a_point_model_serves_the_residual_generators() -> None:
         ((), 1, "at least one"),
         ((2.0,), 1, r"indices\[0\] must be an integer"),
         ("21", 1, "sequence of integers"),
-        ((1, 1), 0, "n_inputs must be an integer >= 1"),
+        ((1, 1), -1, "n_inputs must be an integer >= 0"),
         ((1,), True, "n_inputs must be an integer"),
     ],
 )
@@ -294,3 +294,28 @@ def test_model_arrays_are_read_only_and_data_errors_name_the_argument() -> None:
         AlphaModel.from_params(model.structure, np.zeros(11))
     with pytest.raises(ConfigError, match="theta must end with 8 parameters"):
         model.structure.unpack(np.zeros((3, 7)))
+
+
+def test_a_time_series_model_has_no_inputs_and_its_filter_predicts_one_step() -> None:
+    """n_inputs = 0: innovations-form data of a random model; the fit recovers the model
+    (Markov parameters of the noise path K, H) and the filter residual is the innovation."""
+    from ssme_detect.ident import fit_alpha
+    from ssme_detect.residuals import StateVariableFilter
+
+    rng = np.random.default_rng(8)
+    truth = random_alpha_model(AlphaStructure((2, 1), 0), rng)
+    n = 4000
+    h_inv = truth.c[:, truth.n - truth.p :]
+    e = (0.1 * rng.standard_normal((n, 2))) @ h_inv.T  # each regression's error is white
+    x = np.zeros(truth.n)
+    y = np.empty((n, 2))
+    for t in range(n):
+        y[t] = truth.c @ x + e[t]
+        x = truth.a0 @ x + truth.l @ y[t]
+    u = np.zeros((n, 0))
+    fit = fit_alpha(u, y, (2, 1))
+    assert fit.model.b.shape == (3, 0)
+    # least squares on 4,000 samples: K within a few standard errors (~0.1/sqrt(4000) scale)
+    np.testing.assert_allclose(fit.model.k, truth.k, atol=0.05)
+    res = StateVariableFilter(fit.model).run(u, y).residual[2:]
+    np.testing.assert_allclose(res.std(axis=0), e[2:].std(axis=0), rtol=0.05)  # the innovations

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ssme_detect.errors import ConfigError
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.ident.excitation import multisine, prbs
 
 

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from ssme_detect.errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.ident.alpha import AlphaModel, AlphaStructure
 from ssme_detect.ident.fit import AlphaFit
 from ssme_detect.ident.linked import (
@@ -16,7 +16,7 @@ from ssme_detect.ident.linked import (
     OperatingPoint,
     link_point_models,
 )
-from ssme_detect.residuals import StateVariableFilter
+from ssme_detect.residuals.generators import StateVariableFilter
 
 ST = AlphaStructure((1, 1), 1)
 

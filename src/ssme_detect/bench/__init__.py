@@ -3,7 +3,7 @@
 So far: :mod:`~ssme_detect.bench.metrics`, the metrics every comparison reports.
 """
 
-from .metrics import (
+from ssme_detect.bench.metrics import (
     DelaySummary,
     RateEstimate,
     confusion,

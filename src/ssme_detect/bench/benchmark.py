@@ -29,18 +29,18 @@ from typing import Any
 
 import numpy as np
 
-from ..engine.plant import PAPER_OUTPUTS
-from ..errors import ConfigError, describe
-from ..pipeline import default_linked_model
-from ..progress import TextReporter, active_reporter, reporting, track
-from .campaign import BenchCase, CampaignSettings
-from .detectors import DetectorDesign, design_detectors
-from .isolation import IsolationResult, isolation_benchmark
-from .metrics import detection_delays, false_alarm_rate, roc, summarise_delays
-from .runs import sensor_model
-from .sources import SourceModels, fit_kalman, residual_sources
-from .tasks import calibrate_condition, evaluate_condition, simulate_condition
-from .thresholds import calibrate_threshold
+from ssme_detect.bench.campaign import BenchCase, CampaignSettings
+from ssme_detect.bench.detectors import DetectorDesign, design_detectors
+from ssme_detect.bench.isolation import IsolationResult, isolation_benchmark
+from ssme_detect.bench.metrics import detection_delays, false_alarm_rate, roc, summarise_delays
+from ssme_detect.bench.runs import sensor_model
+from ssme_detect.bench.sources import SourceModels, fit_kalman, residual_sources
+from ssme_detect.bench.tasks import calibrate_condition, evaluate_condition, simulate_condition
+from ssme_detect.bench.thresholds import calibrate_threshold
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.progress import TextReporter, active_reporter, reporting, track
+from ssme_detect.engine.plant import PAPER_OUTPUTS
+from ssme_detect.ssme.engine_residuals import default_linked_model
 
 __all__ = ["BenchmarkResult", "DetectorScore", "run_benchmark"]
 
@@ -333,7 +333,7 @@ def run_benchmark(
         ``"tcp://host:port"`` or a ``distributed.Client``.
     progress
         Report progress on stderr (one line per stage with the time left), unless a
-        reporter is installed already (:func:`ssme_detect.progress.reporting`, as the
+        reporter is installed already (:func:`ssme_detect.core.progress.reporting`, as the
         command line does).
     """
     s = settings if settings is not None else CampaignSettings.quick()
@@ -348,7 +348,7 @@ def run_benchmark(
             f"scheduler must be 'local:N' or a 'tcp://host:port' address; got {describe(scheduler)}"
         )
     t0 = time.perf_counter()
-    from .campaign import fault_cases
+    from ssme_detect.bench.campaign import fault_cases
 
     conds = s.conditions()
     cases = fault_cases(s)

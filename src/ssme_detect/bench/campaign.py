@@ -14,7 +14,7 @@ A stuck valve's severity is its *deficit* :math:`\delta` [deg]: the valve sticks
 :math:`\delta` below its nominal command at the onset, so it binds at once on every
 profile and the delay is comparable across profiles (an absolute stuck angle binds only
 where the command passes it). The other modes draw their magnitude from the ranges of
-:data:`~ssme_detect.scenarios.DIAGNOSIS_MODES`.
+:data:`~ssme_detect.ssme.scenarios.DIAGNOSIS_MODES`.
 
 Fault-free runs come in two disjoint sets of noise seeds: the *calibration* set, on which
 every threshold is set for the target false-alarm rate, and the *counting* set, on which
@@ -30,10 +30,15 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import check_positive
-from ..engine.profiles import RequestProfile, flight_profile, paper_profile, steady_profile
-from ..errors import ConfigError, describe
-from ..scenarios import DIAGNOSIS_MODES, mode_draw
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.validate import check_positive
+from ssme_detect.engine.profiles import (
+    RequestProfile,
+    flight_profile,
+    paper_profile,
+    steady_profile,
+)
+from ssme_detect.ssme.scenarios import DIAGNOSIS_MODES, mode_draw
 
 __all__ = [
     "OTHER_MODES",

@@ -35,17 +35,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..detect.bank import DetectorBank
-from ..detect.base import SequentialDetector
-from ..detect.cusum import CUSUM
-from ..detect.gaussian import GaussianShift
-from ..detect.glr import GLR
-from ..detect.signature import fault_signature
-from ..detect.sprt import SPRT
-from ..detect.threshold import NPThreshold
-from ..errors import ConfigError
-from ..residuals import StateSpaceModel
-from .sources import MODEL_SOURCES, SourceModels
+from ssme_detect.bench.sources import MODEL_SOURCES, SourceModels
+from ssme_detect.core.errors import ConfigError
+from ssme_detect.detect.bank import DetectorBank
+from ssme_detect.detect.base import SequentialDetector
+from ssme_detect.detect.cusum import CUSUM
+from ssme_detect.detect.gaussian import GaussianShift
+from ssme_detect.detect.glr import GLR
+from ssme_detect.detect.signature import fault_signature
+from ssme_detect.detect.sprt import SPRT
+from ssme_detect.detect.threshold import NPThreshold
+from ssme_detect.residuals.generators import StateSpaceModel
 
 __all__ = ["DESIGN_POINT", "SPRT_BETA", "TESTS", "DetectorDesign", "design_detectors", "signatures"]
 

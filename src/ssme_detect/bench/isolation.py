@@ -2,7 +2,7 @@ r"""Isolation and severity: the two-level classifier against scikit-learn's MLP.
 
 In the paper's setting (stuck valves on the ``paper`` profile, open-loop replay, the
 first 200 samples of :math:`\delta y_2` in Pc and MR), both are trained on the same
-windows, the interpolated training set of :mod:`ssme_detect.reproduce` (the paper's six
+windows, the interpolated training set of :mod:`ssme_detect.ssme.reproduce` (the paper's six
 faults plus intermediate severities, with sensor noise), and tested on ``n_test`` fresh
 faults: valve drawn evenly, stuck angle uniform in that valve's training range, noise
 seeds disjoint from training.
@@ -24,15 +24,15 @@ from typing import Any
 
 import numpy as np
 
-from ..classify import TwoLevelClassifier
-from ..ident.linked import LinkedModel
-from ..reproduce import (
+from ssme_detect.bench.metrics import confusion
+from ssme_detect.classify import TwoLevelClassifier
+from ssme_detect.ident.linked import LinkedModel
+from ssme_detect.ssme.reproduce import (
     PaperSettings,
     fault_windows,
     interpolated_training_set,
     stuck_test_faults,
 )
-from .metrics import confusion
 
 __all__ = ["LABELS", "IsolationResult", "isolation_benchmark"]
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import chi2
 
-from ..errors import ConfigError, DataError, describe
+from ssme_detect.core.errors import ConfigError, DataError, describe
 
 __all__ = [
     "DelaySummary",

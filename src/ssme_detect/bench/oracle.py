@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .thresholds import allowed_alarms
+from ssme_detect.bench.thresholds import allowed_alarms
 
 __all__ = ["OracleResult", "cusum_path", "oracle_delays"]
 

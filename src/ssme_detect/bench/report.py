@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from ..fileio import atomic_write, ensure_folder
-from .benchmark import BenchmarkResult
+from ssme_detect.bench.benchmark import BenchmarkResult
+from ssme_detect.core.fileio import atomic_write, ensure_folder
 
 __all__ = ["markdown_table", "write_report"]
 

@@ -23,13 +23,13 @@ from typing import cast
 
 import numpy as np
 
-from ..engine import parse_faults
-from ..engine.plant import PAPER_OUTPUTS
-from ..engine.sensors import DEFAULT_NOISE, SensorModel
-from ..engine.simulate import COLUMNS, Mode, Scenario, simulate_batch
-from ..identification import INPUTS
-from ..pipeline import schedule_of
-from .campaign import BenchCase, CampaignSettings, Condition, bench_profile
+from ssme_detect.bench.campaign import BenchCase, CampaignSettings, Condition, bench_profile
+from ssme_detect.engine import parse_faults
+from ssme_detect.engine.plant import PAPER_OUTPUTS
+from ssme_detect.engine.sensors import DEFAULT_NOISE, SensorModel
+from ssme_detect.engine.simulate import COLUMNS, Mode, Scenario, simulate_batch
+from ssme_detect.ssme.engine_residuals import schedule_of
+from ssme_detect.ssme.identification import INPUTS
 
 __all__ = [
     "FROZEN_BIND_DEG",

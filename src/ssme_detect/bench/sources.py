@@ -29,13 +29,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..detect.kalman_scheduled import ScheduledKalman
-from ..engine.plant import PAPER_OUTPUTS
-from ..engine.sensors import DEFAULT_NOISE
-from ..errors import ConfigError
-from ..ident.linked import LinkedModel
-from ..residuals import StateSpaceModel, StateVariableFilter
-from .runs import RunArrays
+from ssme_detect.bench.runs import RunArrays
+from ssme_detect.core.errors import ConfigError
+from ssme_detect.detect.kalman_scheduled import ScheduledKalman
+from ssme_detect.engine.plant import PAPER_OUTPUTS
+from ssme_detect.engine.sensors import DEFAULT_NOISE
+from ssme_detect.ident.linked import LinkedModel
+from ssme_detect.residuals.generators import StateSpaceModel, StateVariableFilter
 
 __all__ = [
     "KALMAN_Q_GRID",

@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .campaign import BenchCase, CampaignSettings, Condition, nominal_seeds
-from .detectors import DetectorDesign
-from .oracle import oracle_delays
-from .runs import RunArrays, fault_runs, nominal_runs, nominal_truth
-from .sources import SourceModels, residual_sources
-from .thresholds import allowed_alarms, run_maxima, top_runs
+from ssme_detect.bench.campaign import BenchCase, CampaignSettings, Condition, nominal_seeds
+from ssme_detect.bench.detectors import DetectorDesign
+from ssme_detect.bench.oracle import oracle_delays
+from ssme_detect.bench.runs import RunArrays, fault_runs, nominal_runs, nominal_truth
+from ssme_detect.bench.sources import SourceModels, residual_sources
+from ssme_detect.bench.thresholds import allowed_alarms, run_maxima, top_runs
 
 __all__ = [
     "CalibrationPart",

@@ -14,19 +14,22 @@ reaches :math:`h`. A run can therefore alarm at :math:`h` at all only if its
 :math:`h > M_{(k+1)}`, and only the runs with :math:`M_i \ge M_{(k+1)}` (at most
 :math:`k + 1` plus ties) can alarm at any admissible :math:`h`. The bisection runs on
 those few runs alone, and
-its answer is that of a bisection over every run.
+its answer is that of a bisection over every run. The search itself is the library's one
+threshold calibrator, :func:`~ssme_detect.detect.calibrate.threshold_for_alarms`; this module
+only feeds it the benchmark's runs, whose maxima are computed part by part.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DataError
-from .detectors import DetectorDesign
+from ssme_detect.bench.detectors import DetectorDesign
+from ssme_detect.core.errors import DataError
+from ssme_detect.detect.calibrate import allowed_alarms as _allowed
+from ssme_detect.detect.calibrate import threshold_for_alarms
 
 __all__ = ["Threshold", "allowed_alarms", "calibrate_threshold", "run_maxima", "top_runs"]
 
@@ -43,7 +46,7 @@ class Threshold:
 
 def allowed_alarms(target_per_hour: float, hours: float) -> int:
     """:math:`\\lfloor \\lambda T \\rfloor`, the alarms the calibration runs may hold."""
-    return math.floor(target_per_hour * hours + 1e-9)
+    return _allowed(target_per_hour, hours)
 
 
 def run_maxima(design: DetectorDesign, source: np.ndarray) -> np.ndarray:
@@ -86,31 +89,13 @@ def calibrate_threshold(
         Target rate and the calibration runs' valid hours.
     """
     k = allowed_alarms(target_per_hour, hours)
-    m = np.sort(np.asarray(maxima, dtype=np.float64))[::-1]
-    if m.size == 0 or not np.isfinite(m[0]):
+    m = np.asarray(maxima, dtype=np.float64)
+    if m.size == 0 or not np.isfinite(m.max()):
         raise DataError(f"{design.name}: the calibration runs hold no valid sample")
     pool = [c for c in candidates if c.shape[0]]
     if not pool:
         raise DataError(f"{design.name}: no candidate runs to calibrate on")
-    cand = np.concatenate(pool)
-
-    def count(h: float) -> int:
-        return int(design.build(h).run(cand).n_alarms.sum())
-
-    # thresholds must be positive; at or below M_(k+1) more than k runs would alarm
-    lo = 1e-12 if m.size <= k else max(float(np.nextafter(m[k], np.inf)), 1e-12)
-    n_lo = count(lo)
-    if n_lo <= k:
-        return Threshold(lo, n_lo, k, hours)
-    hi = float(m[0]) * (1.0 + 1e-9) + 1e-12
-    n_hi = count(hi)
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        n = count(mid)
-        if n <= k:
-            hi, n_hi = mid, n
-        else:
-            lo = mid
-        if hi - lo <= 1e-9 * max(1.0, abs(hi)):
-            break
-    return Threshold(hi, n_hi, k, hours)
+    value, count = threshold_for_alarms(
+        design.build, np.concatenate(pool), m, k, iterations=iterations
+    )
+    return Threshold(value, count, k, hours)

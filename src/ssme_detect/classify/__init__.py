@@ -13,9 +13,14 @@ activation-weighted average of the training severities.
   full-batch training.
 """
 
-from .levels import NETWORK_NAMES, TrainSettings, fit_classifier_level, fit_severity_level
-from .networks import FeedForward
-from .rules import (
+from ssme_detect.classify.levels import (
+    NETWORK_NAMES,
+    TrainSettings,
+    fit_classifier_level,
+    fit_severity_level,
+)
+from ssme_detect.classify.networks import FeedForward
+from ssme_detect.classify.rules import (
     FAULT_CLASSES,
     VALVES,
     combine,
@@ -24,10 +29,10 @@ from .rules import (
     fault_probabilities,
     weighted_severity,
 )
-from .sklearn_api import NeuralFaultClassifier
-from .store import load_classifier, save_classifier
-from .training import TrainReport, input_scaling, train_network
-from .two_level import SeverityEstimate, TwoLevelClassifier
+from ssme_detect.classify.sklearn_api import NeuralFaultClassifier
+from ssme_detect.classify.store import load_classifier, save_classifier
+from ssme_detect.classify.training import TrainReport, input_scaling, train_network
+from ssme_detect.classify.two_level import SeverityEstimate, TwoLevelClassifier
 
 __all__ = [
     "FAULT_CLASSES",

@@ -1,7 +1,7 @@
 """Networks in an artefact: the format of every saved classifier and diagnoser.
 
 A network's tensors are stored as the arrays of one artefact file
-(:mod:`ssme_detect.artefact`: a safetensors payload behind a SHA-256 header, with the
+(:mod:`ssme_detect.core.artefact`: a safetensors payload behind a SHA-256 header, with the
 JSON document in its metadata), so the document, the weights and every other byte are
 verified before anything is parsed. Tensors go through numpy on the way in and out: the
 artefact format knows nothing of torch, and nothing is pickled.
@@ -16,9 +16,9 @@ from typing import Any, cast
 import numpy as np
 import torch
 
-from ..artefact import read_artefact, write_artefact
-from ..errors import DataError, describe
-from .networks import FeedForward
+from ssme_detect.classify.networks import FeedForward
+from ssme_detect.core.artefact import read_artefact, write_artefact
+from ssme_detect.core.errors import DataError, describe
 
 __all__ = ["network_from", "network_spec", "read_bundle", "to_arrays", "to_tensors", "write_bundle"]
 

@@ -1,7 +1,7 @@
 """Argument checks of the classify package.
 
-Each check raises :class:`~ssme_detect.errors.ConfigError` (a setting) or
-:class:`~ssme_detect.errors.DataError` (an array) whose message names the argument,
+Each check raises :class:`~ssme_detect.core.errors.ConfigError` (a setting) or
+:class:`~ssme_detect.core.errors.DataError` (an array) whose message names the argument,
 says what was expected and shows what was received.
 """
 
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..errors import ConfigError, DataError, describe
+from ssme_detect.core.errors import ConfigError, DataError, describe
 
 __all__ = [
     "check_count",

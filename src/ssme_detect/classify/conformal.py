@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from ..errors import ConfigError, DataError, describe
+from ssme_detect.core.errors import ConfigError, DataError, describe
 
 __all__ = ["conformal_quantile"]
 

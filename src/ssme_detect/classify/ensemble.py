@@ -25,10 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError, DataError, describe
-from .conformal import conformal_quantile
-from .networks import FeedForward
-from .training import train_network
+from ssme_detect.classify.conformal import conformal_quantile
+from ssme_detect.classify.networks import FeedForward
+from ssme_detect.classify.training import train_network
+from ssme_detect.core.errors import ConfigError, DataError, describe
 
 __all__ = ["SeverityEnsemble"]
 

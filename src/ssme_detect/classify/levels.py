@@ -36,11 +36,18 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, DataError, describe
-from ._checks import check_count, check_labels, check_matrix
-from .networks import FeedForward
-from .rules import VALVES
-from .training import EPOCHS, LEARNING_RATE, TOL, WEIGHT_DECAY, TrainReport, train_network
+from ssme_detect.classify._checks import check_count, check_labels, check_matrix
+from ssme_detect.classify.networks import FeedForward
+from ssme_detect.classify.rules import VALVES
+from ssme_detect.classify.training import (
+    EPOCHS,
+    LEARNING_RATE,
+    TOL,
+    WEIGHT_DECAY,
+    TrainReport,
+    train_network,
+)
+from ssme_detect.core.errors import ConfigError, DataError, describe
 
 __all__ = [
     "CLASSIFIER_NETWORKS",

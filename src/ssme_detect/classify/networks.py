@@ -13,8 +13,8 @@ import math
 import numpy as np
 import torch
 
-from ..errors import ConfigError, describe
-from ._checks import check_count
+from ssme_detect.classify._checks import check_count
+from ssme_detect.core.errors import ConfigError, describe
 
 __all__ = ["OUTPUTS", "FeedForward"]
 

@@ -22,8 +22,8 @@ from __future__ import annotations
 import numpy as np
 from sklearn.covariance import LedoitWolf
 
-from ..errors import DataError, describe
-from .conformal import conformal_quantile
+from ssme_detect.classify.conformal import conformal_quantile
+from ssme_detect.core.errors import DataError, describe
 
 __all__ = ["MahalanobisGate"]
 

@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validate import check_in_range
+from ssme_detect.core.validate import check_in_range
 
 __all__ = [
     "EDGE_WEIGHT",

@@ -27,12 +27,12 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_array, check_is_fitted, check_X_y
 
-from ..errors import DataError
-from ._checks import check_count, check_labels
-from .levels import TrainSettings, fit_classifier_level
-from .networks import FeedForward
-from .rules import FAULT_CLASSES, combine, fault_probabilities
-from .training import EPOCHS, LEARNING_RATE, TOL, WEIGHT_DECAY
+from ssme_detect.classify._checks import check_count, check_labels
+from ssme_detect.classify.levels import TrainSettings, fit_classifier_level
+from ssme_detect.classify.networks import FeedForward
+from ssme_detect.classify.rules import FAULT_CLASSES, combine, fault_probabilities
+from ssme_detect.classify.training import EPOCHS, LEARNING_RATE, TOL, WEIGHT_DECAY
+from ssme_detect.core.errors import DataError
 
 __all__ = ["NeuralFaultClassifier"]
 

@@ -1,6 +1,6 @@
 """Saving and loading a fitted :class:`TwoLevelClassifier`: one verified artefact file.
 
-:func:`save_classifier` writes one artefact (:mod:`ssme_detect.artefact`, suffix ``.sdm``),
+:func:`save_classifier` writes one artefact (:mod:`ssme_detect.core.artefact`, suffix ``.sdm``),
 atomically:
 
 - its arrays are the state dict of every network (weights, biases, input mean and
@@ -20,12 +20,12 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError, DataError
-from ._bundle import network_from, network_spec, read_bundle, write_bundle
-from ._checks import check_device
-from .levels import NETWORK_NAMES
-from .training import TrainReport
-from .two_level import TwoLevelClassifier
+from ssme_detect.classify._bundle import network_from, network_spec, read_bundle, write_bundle
+from ssme_detect.classify._checks import check_device
+from ssme_detect.classify.levels import NETWORK_NAMES
+from ssme_detect.classify.training import TrainReport
+from ssme_detect.classify.two_level import TwoLevelClassifier
+from ssme_detect.core.errors import ConfigError, DataError
 
 __all__ = ["SCHEMA", "classifier_from", "load_classifier", "save_classifier"]
 

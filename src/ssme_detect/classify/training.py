@@ -36,10 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from .._validate import check_in_range, check_positive
-from ..errors import DataError
-from ._checks import check_count, check_device, check_matrix
-from .networks import FeedForward
+from ssme_detect.classify._checks import check_count, check_device, check_matrix
+from ssme_detect.classify.networks import FeedForward
+from ssme_detect.core.errors import DataError
+from ssme_detect.core.validate import check_in_range, check_positive
 
 __all__ = [
     "EPOCHS",

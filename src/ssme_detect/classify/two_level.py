@@ -30,18 +30,16 @@ from typing import Any, Self
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from .._validate import check_in_range
-from ..errors import ConfigError, DataError, describe
-from ._checks import check_count, check_severities, check_window
-from .levels import (
+from ssme_detect.classify._checks import check_count, check_severities, check_window
+from ssme_detect.classify.levels import (
     CHANNELS,
     NETWORK_NAMES,
     TrainSettings,
     fit_classifier_level,
     fit_severity_level,
 )
-from .networks import FeedForward
-from .rules import (
+from ssme_detect.classify.networks import FeedForward
+from ssme_detect.classify.rules import (
     EDGE_WEIGHT,
     VALVES,
     combine,
@@ -50,7 +48,9 @@ from .rules import (
     fault_probabilities,
     weighted_severity,
 )
-from .training import EPOCHS, LEARNING_RATE, TOL, WEIGHT_DECAY, TrainReport
+from ssme_detect.classify.training import EPOCHS, LEARNING_RATE, TOL, WEIGHT_DECAY, TrainReport
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.validate import check_in_range
 
 __all__ = ["SeverityEstimate", "TwoLevelClassifier"]
 

@@ -35,9 +35,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..detect import GLR
-from ..errors import ConfigError, DataError, describe
-from ._checks import check_count
+from ssme_detect.classify._checks import check_count
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.detect import GLR
 
 __all__ = ["AlarmWindows", "WindowSelection"]
 

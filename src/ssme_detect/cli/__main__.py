@@ -2,6 +2,6 @@
 
 import sys
 
-from . import main
+from ssme_detect.cli import main
 
 sys.exit(main())

@@ -4,7 +4,7 @@
 standard error: a package error (bad input, a damaged file) or a usage error (an unknown
 option, a value of the wrong type or out of range) to ``error: ...`` and status 2; Ctrl-C
 to ``interrupted`` and status 130. No traceback is shown for any of them, and the
-command's outputs are left as they were (:class:`~ssme_detect.outputs.OutputPlan`).
+command's outputs are left as they were (:class:`~ssme_detect.core.outputs.OutputPlan`).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from typing import Annotated
 
 import typer
 
-from .. import __version__
-from ..errors import SSMEDetectError
+from ssme_detect import __version__
+from ssme_detect.core.errors import SSMEDetectError
 
 __all__ = ["app", "main"]
 
@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         refuses (an ``OSError``: a full disk, a folder removed meanwhile), 130 when
         interrupted.
     """
-    from ..outputs import committed_outputs
+    from ssme_detect.core.outputs import committed_outputs
 
     args = sys.argv[1:] if argv is None else argv
     committed_outputs(reset=True)

@@ -1,7 +1,7 @@
 """What every command shares: the ``--json`` and ``--quiet`` options, the run context, results.
 
 :func:`session` opens a command's run: it checks every output path and input against the
-rules of :class:`~ssme_detect.outputs.OutputPlan` *before* any work (so a command that
+rules of :class:`~ssme_detect.core.outputs.OutputPlan` *before* any work (so a command that
 cannot write fails in a moment, not after minutes), installs the progress reporter on
 standard error (silent with ``--quiet``), and commits every output together when the
 command succeeds.
@@ -17,9 +17,9 @@ from typing import Annotated, Any
 
 import typer
 
-from ..errors import ConfigError, describe
-from ..outputs import OutputPlan
-from ..progress import Reporter, TextReporter, reporting
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.outputs import OutputPlan
+from ssme_detect.core.progress import Reporter, TextReporter, reporting
 
 __all__ = [
     "SEED_MAX",
@@ -119,7 +119,7 @@ def session(
     inputs: Mapping[str, Path | None] | None = None,
 ) -> Iterator[Reporter | None]:
     """Check the outputs, install the progress reporter, and commit the outputs at the end."""
-    from ..cache import SHIPPED
+    from ssme_detect.core.cache import SHIPPED
 
     # the models shipped with the package are inputs of every command
     known = {**(inputs or {}), "(the package's shipped models)": SHIPPED}
@@ -143,7 +143,7 @@ def emit(
     json_path: Path | None, result: dict[str, Any], config: dict[str, Any], seed: int | None = None
 ) -> None:
     """Write ``result`` with its provenance to ``json_path`` (staged in the command's plan)."""
-    from ..fileio import provenance, write_json
+    from ssme_detect.core.fileio import provenance, write_json
 
     if json_path is not None:
         write_json(json_path, {**result, "provenance": provenance(config, seed)})

@@ -7,10 +7,10 @@ from typing import Annotated
 
 import typer
 
-from ..artefact import SUFFIX
-from ..errors import ConfigError
-from ._app import app
-from ._common import JsonOpt, QuietOpt, console, emit, session
+from ssme_detect.cli._app import app
+from ssme_detect.cli._common import JsonOpt, QuietOpt, console, emit, session
+from ssme_detect.core.artefact import SUFFIX
+from ssme_detect.core.errors import ConfigError
 
 
 @app.command()
@@ -20,7 +20,7 @@ def inspect(
     quiet: QuietOpt = False,
 ) -> None:
     """Verify a saved model, detector, classifier or diagnoser and say what it holds."""
-    from ..upgrade import describe_artefact
+    from ssme_detect.upgrade import describe_artefact
 
     with session(quiet, files={"--json": json_path}, inputs={"PATH": path}):
         info = describe_artefact(path)
@@ -46,10 +46,10 @@ def upgrade(
     The 0.1 format did not protect its JSON document: convert only a file you trust, or
     re-create the model with this version.
     """
-    from .._legacy import side_files
-    from ..artefact import check_artefact_path
-    from ..fileio import check_path
-    from ..upgrade import upgrade_artefact
+    from ssme_detect.core._legacy import side_files
+    from ssme_detect.core.artefact import check_artefact_path
+    from ssme_detect.core.fileio import check_path
+    from ssme_detect.upgrade import upgrade_artefact
 
     check_artefact_path("NEW", check_path("NEW", new))
     if check_path("OLD", old).is_dir():

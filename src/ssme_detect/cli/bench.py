@@ -7,9 +7,9 @@ from typing import Annotated
 
 import typer
 
-from ..errors import ConfigError, describe
-from ._app import app
-from ._common import SEED_MAX, JsonOpt, QuietOpt, emit, jobs_of, session
+from ssme_detect.cli._app import app
+from ssme_detect.cli._common import SEED_MAX, JsonOpt, QuietOpt, emit, jobs_of, session
+from ssme_detect.core.errors import ConfigError, describe
 
 
 @app.command()
@@ -35,9 +35,9 @@ def benchmark(
     quiet: QuietOpt = False,
 ) -> None:
     """Compare every detector at one false-alarm rate on simulated faults, with the oracle."""
-    from ..bench.benchmark import run_benchmark
-    from ..bench.campaign import CampaignSettings
-    from ..bench.report import markdown_table, write_report
+    from ssme_detect.bench.benchmark import run_benchmark
+    from ssme_detect.bench.campaign import CampaignSettings
+    from ssme_detect.bench.report import markdown_table, write_report
 
     n_jobs = jobs_of("--jobs", jobs)
     if scheduler is not None and not scheduler.startswith(("local:", "tcp://")):

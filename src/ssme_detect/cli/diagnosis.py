@@ -6,9 +6,18 @@ from typing import Annotated, Any
 
 import typer
 
-from ..errors import FaultSpecError
-from ._app import app
-from ._common import SEED_MAX, JsonOpt, QuietOpt, choice, console, emit, say_of, session
+from ssme_detect.cli._app import app
+from ssme_detect.cli._common import (
+    SEED_MAX,
+    JsonOpt,
+    QuietOpt,
+    choice,
+    console,
+    emit,
+    say_of,
+    session,
+)
+from ssme_detect.core.errors import FaultSpecError
 
 DEMO_FAULTS = (
     "opov-stuck:47.3@2.2",
@@ -21,7 +30,7 @@ _PROFILES = ("corner-sweep-a", "corner-sweep-b")
 
 
 def _checked_faults(faults: tuple[str, ...], duration: float) -> list[Any]:
-    from ..engine import parse_faults
+    from ssme_detect.engine import parse_faults
 
     specs = []
     for f in faults:
@@ -43,12 +52,12 @@ def run_diagnose(faults: tuple[str, ...], profile: str, seed: int, say: Any) -> 
     """Simulate ``faults`` (one run each, and a fault-free one) and diagnose them."""
     import warnings
 
-    from ..diagnose import DiagnoserSettings, default_diagnoser
-    from ..engine import Scenario, simulate_batch
-    from ..ident.linked import ExtrapolationWarning
-    from ..pipeline import engine_residuals
-    from ..progress import stage
-    from ..scenarios import corner_sweeps
+    from ssme_detect.core.progress import stage
+    from ssme_detect.engine import Scenario, simulate_batch
+    from ssme_detect.ident.linked import ExtrapolationWarning
+    from ssme_detect.ssme.diagnoser_training import DiagnoserSettings, default_diagnoser
+    from ssme_detect.ssme.engine_residuals import engine_residuals
+    from ssme_detect.ssme.scenarios import corner_sweeps
 
     duration = DiagnoserSettings().duration
     sweeps = {p.name: p for p in corner_sweeps(duration)}
@@ -142,9 +151,9 @@ def diagnosis(
     quiet: QuietOpt = False,
 ) -> None:
     """Train the diagnosis level on every fault mode and measure it on fresh faults."""
-    from ..diagnose import DiagnoserSettings
-    from ..diagnosis_report import diagnosis_report
-    from ..pipeline import default_linked_model
+    from ssme_detect.ssme.diagnoser_report import diagnosis_report
+    from ssme_detect.ssme.diagnoser_training import DiagnoserSettings
+    from ssme_detect.ssme.engine_residuals import default_linked_model
 
     with session(quiet, files={"--json": json_path}) as rep:
         say = say_of(rep)

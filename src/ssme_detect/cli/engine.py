@@ -7,10 +7,10 @@ from typing import Annotated, Any, cast
 
 import typer
 
-from ..engine.trim import MR_RANGE, POWER_RANGE
-from ..errors import ConfigError, FaultSpecError
-from ._app import app
-from ._common import SEED_MAX, JsonOpt, QuietOpt, choice, console, emit, session
+from ssme_detect.cli._app import app
+from ssme_detect.cli._common import SEED_MAX, JsonOpt, QuietOpt, choice, console, emit, session
+from ssme_detect.core.errors import ConfigError, FaultSpecError
+from ssme_detect.engine.trim import MR_RANGE, POWER_RANGE
 
 PowerOpt = Annotated[
     float,
@@ -33,7 +33,7 @@ def steady(
     quiet: QuietOpt = False,
 ) -> None:
     """Trim the engine to a steady Pc and MR and print the operating point."""
-    from ..engine import EngineModel, trim
+    from ssme_detect.engine import EngineModel, trim
 
     with session(quiet, files={"--json": json_path}):
         tp = trim(EngineModel(), power, mr)
@@ -63,7 +63,7 @@ def steady(
 
 
 def _faults_of(specs: list[str]) -> tuple[Any, ...]:
-    from ..engine import parse_fault, parse_faults
+    from ssme_detect.engine import parse_fault, parse_faults
 
     for spec in specs:  # each one on its own first, so the message names it
         try:
@@ -106,9 +106,9 @@ def simulate(
     quiet: QuietOpt = False,
 ) -> None:
     """Simulate one run, nominal or with faults, and write it as CSV."""
-    from ..engine import CommandHistory
-    from ..engine import simulate as _simulate
-    from ..engine.simulate import check_run_size
+    from ssme_detect.engine import CommandHistory
+    from ssme_detect.engine import simulate as _simulate
+    from ssme_detect.engine.simulate import check_run_size
 
     choice("--noise", noise, ("none", "default"))
     if inputs is None:
@@ -179,7 +179,7 @@ def simulate(
 @app.command()
 def faults(json_path: JsonOpt = None, quiet: QuietOpt = False) -> None:
     """List every fault mode with its arguments and units."""
-    from ..engine import FAULT_MODES
+    from ssme_detect.engine import FAULT_MODES
 
     rows = [
         {
@@ -213,7 +213,7 @@ def step_response_cmd(
     quiet: QuietOpt = False,
 ) -> None:
     """Time constants of the linearised engine and open-loop valve step responses."""
-    from ..engine import EngineModel, linearize, step_response
+    from ssme_detect.engine import EngineModel, linearize, step_response
 
     with session(quiet, files={"--json": json_path}):
         model = EngineModel()

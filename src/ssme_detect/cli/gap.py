@@ -7,9 +7,9 @@ from typing import Annotated, Any, cast
 
 import typer
 
-from ..errors import ConfigError, DataError, describe
-from ._app import app
-from ._common import SEED_MAX, JsonOpt, QuietOpt, emit, jobs_of, pairs, session
+from ssme_detect.cli._app import app
+from ssme_detect.cli._common import SEED_MAX, JsonOpt, QuietOpt, emit, jobs_of, pairs, session
+from ssme_detect.core.errors import ConfigError, DataError, describe
 
 
 @app.command()
@@ -52,13 +52,13 @@ def gap(
     --rename, --units and --time-unit describe the real files; paired --sim files use the
     model's names and units.
     """
-    from ..engine.sensors import DEFAULT_NOISE
-    from ..gap.diagnosis import diagnose_gap
-    from ..gap.intake import TIME_UNITS, read_runs
-    from ..gap.report import gap_markdown, write_gap_report
-    from ..gap.simulators import model_simulator
-    from ..gap.units import UNITS
-    from ..progress import stage
+    from ssme_detect.core.intake import TIME_UNITS, read_runs
+    from ssme_detect.core.progress import stage
+    from ssme_detect.core.units import UNITS
+    from ssme_detect.engine.sensors import DEFAULT_NOISE
+    from ssme_detect.gap.diagnosis import diagnose_gap
+    from ssme_detect.gap.report import gap_markdown, write_gap_report
+    from ssme_detect.gap.simulators import model_simulator
 
     if (sim is None) == (model is None):
         raise ConfigError("give exactly one of --sim (paired runs) or --model (a model to re-run)")
@@ -180,9 +180,9 @@ def gap_trials_cmd(
     quiet: QuietOpt = False,
 ) -> None:
     """The blind check of `gap`: hidden effects made inside the engine, diagnosed, scored."""
-    from ..fileio import atomic_write, ensure_folder
-    from ..gap.report import trials_markdown
-    from ..gap.trials import gap_trials
+    from ssme_detect.core.fileio import atomic_write, ensure_folder
+    from ssme_detect.gap.report import trials_markdown
+    from ssme_detect.gap.trials import gap_trials
 
     workers = jobs_of("--jobs", jobs)
     with session(quiet, files={"--json": json_path}, folders={"--report": report}):
@@ -207,9 +207,9 @@ def gap_downstream_cmd(
     """What the gap's correction does for the detector's false alarms and the classifier."""
     from joblib import Parallel, delayed
 
-    from ..gap.downstream import DEFAULT_STUDY, downstream_study
-    from ..gap.report import downstream_markdown
-    from ..progress import track
+    from ssme_detect.core.progress import track
+    from ssme_detect.gap.downstream import DEFAULT_STUDY, downstream_study
+    from ssme_detect.gap.report import downstream_markdown
 
     workers = jobs_of("--jobs", jobs)
     with session(quiet, files={"--json": json_path}):

@@ -1,4 +1,4 @@
-"""``identify``: the 25 point models, the linked model, its validation, one saved file."""
+"""``identify``: the SSME's point models and linked model, or (``--data``) your own plant's."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ from typing import Annotated
 
 import typer
 
-from ..artefact import SUFFIX, check_artefact_path
-from ..errors import ConfigError, describe
-from ._app import app
-from ._common import SEED_MAX, JsonOpt, QuietOpt, console, emit, say_of, session
+from ssme_detect.cli._app import app
+from ssme_detect.cli._common import SEED_MAX, JsonOpt, QuietOpt, console, emit, say_of, session
+from ssme_detect.core.artefact import SUFFIX, check_artefact_path
+from ssme_detect.core.errors import ConfigError, describe
 
 
 def _parse_indices(text: str) -> tuple[int, ...] | None:
@@ -42,18 +42,67 @@ def identify(
         Path | None, typer.Option(help="Folder for the Fig. 2-3 PNGs (default: beside --out).")
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the excitation.", min=0, max=SEED_MAX)] = 0,
+    data: Annotated[
+        Path | None,
+        typer.Option(
+            "--data",
+            help="Your own plant: a folder of CSV/Parquet records (one per run). Without it, "
+            "the SSME's 25 point models are identified from the engine.",
+        ),
+    ] = None,
+    inputs: Annotated[
+        str | None,
+        typer.Option("--inputs", help="With --data: input columns A,B ('' for a time series)."),
+    ] = None,
+    outputs: Annotated[
+        str | None, typer.Option("--outputs", help="With --data: output columns C,D.")
+    ] = None,
+    max_index: Annotated[
+        int, typer.Option("--max-index", help="With --data: largest index searched.", min=1)
+    ] = 3,
+    time_column: Annotated[
+        str, typer.Option("--time-column", help="With --data: the time column [s].")
+    ] = "t_s",
+    dt: Annotated[
+        float | None,
+        typer.Option("--dt", help="With --data: sample interval [s] (default: the data's)."),
+    ] = None,
     json_path: JsonOpt = None,
     quiet: QuietOpt = False,
 ) -> None:
-    """Identify the 25 point models, link them, validate, and save the linked model."""
+    """Identify a model: the SSME's linked model, or with --data your own plant's."""
     import time
 
-    from ..cache import cache_dir, cache_key
-    from ..engine import EngineModel, paper_profile
-    from ..engine.plant import PAPER_OUTPUTS
-    from ..identification import IdentificationSettings, evaluate_on_profile, identify_ssme
-    from ..pipeline import LINKED_CODE
-    from ..plots import plot_model_comparison
+    if data is not None:
+        from ssme_detect.cli.plant import identify_plant
+
+        identify_plant(
+            data=data,
+            inputs=inputs,
+            outputs=outputs,
+            out=out,
+            indices=indices,
+            max_index=max_index,
+            time_column=time_column,
+            dt=dt,
+            json_path=json_path,
+            quiet=quiet,
+        )
+        return
+    for option, value in (("--inputs", inputs), ("--outputs", outputs)):
+        if value is not None:
+            raise ConfigError(f"{option} applies to your own data: give --data with it")
+
+    from ssme_detect.core.cache import cache_dir, cache_key
+    from ssme_detect.engine import EngineModel, paper_profile
+    from ssme_detect.engine.plant import PAPER_OUTPUTS
+    from ssme_detect.plots import plot_model_comparison
+    from ssme_detect.ssme.engine_residuals import LINKED_CODE
+    from ssme_detect.ssme.identification import (
+        IdentificationSettings,
+        evaluate_on_profile,
+        identify_ssme,
+    )
 
     check_artefact_path("--out", out)
     settings = IdentificationSettings(indices=_parse_indices(indices), seed=seed)

@@ -7,9 +7,9 @@ from typing import Annotated, Any
 
 import typer
 
-from ._app import app
-from ._common import SEED_MAX, JsonOpt, QuietOpt, console, emit, say_of, session
-from .diagnosis import DEMO_FAULTS, diagnose_table, run_diagnose
+from ssme_detect.cli._app import app
+from ssme_detect.cli._common import SEED_MAX, JsonOpt, QuietOpt, console, emit, say_of, session
+from ssme_detect.cli.diagnosis import DEMO_FAULTS, diagnose_table, run_diagnose
 
 DEMO_ESTIMATE_S = 45
 """What ``demo`` says it takes with an empty cache on a 2-core machine: 44.7 s measured with
@@ -34,9 +34,9 @@ def demo(
     """The six training faults, the paper's two tests, and the diagnosis level on new faults."""
     import numpy as np
 
-    from ..engine import Scenario, parse_faults, simulate_batch
-    from ..plots import plot_runs
-    from ..progress import stage
+    from ssme_detect.core.progress import stage
+    from ssme_detect.engine import Scenario, parse_faults, simulate_batch
+    from ssme_detect.plots import plot_runs
 
     folders = {"--out": out, "--out (its reproduce/ folder)": out / "reproduce"}
     with session(quiet, files={"--json": json_path}, folders=folders) as rep:
@@ -96,7 +96,7 @@ def demo(
 
 
 def _run_reproduce(out: Path, seed: int, json_path: Path | None, say: Any) -> dict[str, Any]:
-    from ..reproduce import PaperSettings, reproduce
+    from ssme_detect.ssme.reproduce import PaperSettings, reproduce
 
     result = reproduce(out, PaperSettings(seed=seed), progress=say)
     emit(json_path, result, {"command": "reproduce", "out": str(out), "seed": seed}, seed)

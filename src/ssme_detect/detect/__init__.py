@@ -5,24 +5,28 @@ streaming ``update(r) -> Alarm | None`` with ``reset()``, and batch
 ``run(R) -> DetectionResult``.
 """
 
-from .arl import cusum_arl, llr_cusum_arl, siegmund_arl, threshold_for_arl0
-from .base import Alarm, DetectionResult, SequentialDetector
-from .calibrate import RateCalibration, calibrate_rate, false_alarm_rate
-from .cusum import CUSUM
-from .gaussian import GaussianShift, cholesky_factor, whiten
-from .glr import GLR, GLREstimate
-from .kalman import InnovationsResult, KalmanInnovations, MMAEResult, mmae_bank
-from .signature import fault_signature
-from .sprt import SPRT, SPRTDecisions, wald_asn
-from .store import load_detector, save_detector
-from .threshold import NPThreshold
+from ssme_detect.detect.arl import cusum_arl, llr_cusum_arl, siegmund_arl, threshold_for_arl0
+from ssme_detect.detect.bank import DetectorBank
+from ssme_detect.detect.base import Alarm, DetectionResult, SequentialDetector
+from ssme_detect.detect.calibrate import RateCalibration, calibrate_rate, false_alarm_rate
+from ssme_detect.detect.cusum import CUSUM
+from ssme_detect.detect.gaussian import GaussianShift, cholesky_factor, whiten
+from ssme_detect.detect.glr import GLR, GLREstimate
+from ssme_detect.detect.kalman import InnovationsResult, KalmanInnovations, MMAEResult, mmae_bank
+from ssme_detect.detect.mewma import MEWMA, mewma_arl0, mewma_threshold_for_arl0
+from ssme_detect.detect.signature import fault_signature
+from ssme_detect.detect.sprt import SPRT, SPRTDecisions, wald_asn
+from ssme_detect.detect.store import load_detector, save_detector
+from ssme_detect.detect.threshold import NPThreshold
 
 __all__ = [
     "CUSUM",
     "GLR",
+    "MEWMA",
     "SPRT",
     "Alarm",
     "DetectionResult",
+    "DetectorBank",
     "GLREstimate",
     "GaussianShift",
     "InnovationsResult",
@@ -39,6 +43,8 @@ __all__ = [
     "fault_signature",
     "llr_cusum_arl",
     "load_detector",
+    "mewma_arl0",
+    "mewma_threshold_for_arl0",
     "mmae_bank",
     "save_detector",
     "siegmund_arl",

@@ -42,10 +42,21 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.stats import norm
 
-from .._validate import check_positive
-from ..errors import ConfigError, describe
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.validate import check_positive
 
-__all__ = ["brook_evans_arl", "cusum_arl", "llr_cusum_arl", "siegmund_arl", "threshold_for_arl0"]
+__all__ = [
+    "H_FLOOR",
+    "achieved_arl0",
+    "brook_evans_arl",
+    "cusum_arl",
+    "llr_cusum_arl",
+    "siegmund_arl",
+    "threshold_for_arl0",
+]
+
+
+H_FLOOR = 1e-6  # the smallest threshold threshold_for_arl0 returns (log-likelihood units)
 
 
 def cusum_arl(h: float, mean: float, sd: float, *, start: float = 0.0, nodes: int = 96) -> float:
@@ -122,26 +133,67 @@ def threshold_for_arl0(
 
     For a two-sided CUSUM (two one-sided ones, symmetric) :math:`1/\\mathrm{ARL} =
     1/\\mathrm{ARL}_+ + 1/\\mathrm{ARL}_-`, so each side gets ``2 * arl0``.
+
+    The ARL grows with ``h`` from its value at :math:`h = 0`, where the CUSUM alarms on the
+    first sample whose log-likelihood ratio is positive: under no fault that ratio is
+    :math:`N(-b^2/2, b^2)`, so :math:`\\mathrm{ARL}_0(0) = 1/\\Phi(-b/2)`. A shift so large
+    that this already exceeds the target (:math:`b \\ge 2\\,\\Phi^{-1}(1 - 1/\\mathrm{ARL}_0)`,
+    about 8.6 for a one-sided :math:`10^5` samples) needs no accumulation: the threshold is
+    the floor :data:`H_FLOOR` (:math:`10^{-6}`, since the statistic alarms at
+    :math:`S \\ge h` and :math:`h = 0` would alarm at once), the test is in effect a
+    one-sample likelihood-ratio test, and its false alarms are rarer than asked
+    (:func:`achieved_arl0` gives the mean time it has). Otherwise the root is bracketed by
+    doubling ``h`` from 1, so a large target never leaves the bracket.
     """
     target = check_positive("arl0", arl0) * (2.0 if two_sided else 1.0)
     if target <= 1.0:
         raise ConfigError(f"arl0 must exceed 1 sample; got {describe(arl0)}")
+    bb = abs(check_positive("|b|", abs(b)))
     if method == "markov":
 
-        def f(h: float) -> float:
-            return math.log(llr_cusum_arl(h, b, fault=False)) - math.log(target)
+        def arl(h: float) -> float:
+            return llr_cusum_arl(h, bb, fault=False)
     elif method == "brook-evans":
-        bb = abs(b)
 
-        def f(h: float) -> float:
-            return math.log(brook_evans_arl(h, -0.5 * bb * bb, bb)) - math.log(target)
+        def arl(h: float) -> float:
+            return brook_evans_arl(h, -0.5 * bb * bb, bb)
     elif method == "siegmund":
 
-        def f(h: float) -> float:
-            return math.log(siegmund_arl(h, b, fault=False)) - math.log(target)
+        def arl(h: float) -> float:
+            return siegmund_arl(h, bb, fault=False)
     else:
         raise ConfigError(
             f"method must be 'markov', 'brook-evans' or 'siegmund'; got {describe(method)}"
         )
-    hi = max(2.0 * math.log(target) + 5.0, 5.0)
-    return float(brentq(f, 1e-6, hi, xtol=1e-10))
+    if 1.0 / float(norm.sf(0.5 * bb)) >= target:
+        return H_FLOOR
+
+    def f(h: float) -> float:
+        return math.log(max(arl(h), 1.0)) - math.log(target)
+
+    lo, hi = H_FLOOR, 1.0
+    if f(lo) >= 0.0:  # an approximation (Siegmund) above the target already at the floor
+        return H_FLOOR
+    for _ in range(64):
+        if f(hi) > 0.0:
+            break
+        lo, hi = hi, 2.0 * hi
+    else:  # pragma: no cover - ARL0 >= exp(h) / ..., so a doubling always passes the target
+        raise ConfigError(f"arl0: no threshold reaches {describe(arl0)} samples")
+    return float(brentq(f, lo, hi, xtol=1e-10))
+
+
+def achieved_arl0(h: float, b: float, *, two_sided: bool = False) -> float:
+    """Mean time to false alarm (samples) of the LLR CUSUM with threshold ``h``.
+
+    At the floor :data:`H_FLOOR` it is the one-sample test's
+    :math:`1/\\Phi(-(h + b^2/2)/b)` (halved for two sides); above, the integral equation
+    of :func:`llr_cusum_arl`.
+    """
+    h = check_positive("h", h)
+    bb = abs(check_positive("|b|", abs(b)))
+    if h <= H_FLOOR:
+        one = 1.0 / float(norm.sf((h + 0.5 * bb * bb) / bb))
+    else:
+        one = llr_cusum_arl(h, bb, fault=False)
+    return one / 2.0 if two_sided else one

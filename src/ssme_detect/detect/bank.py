@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
-from .base import SequentialDetector
+from ssme_detect.core.errors import ConfigError
+from ssme_detect.detect.base import SequentialDetector
 
 __all__ = ["DetectorBank"]
 
@@ -89,6 +89,35 @@ class DetectorBank(SequentialDetector):
         alarm = np.asarray(alarms.any(axis=0))
         new["stat"] = stat
         return new, stat, alarm
+
+    def _free_block(
+        self, state: dict[str, np.ndarray], arr: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+        """Every member over the block through its own fast path, none restarted."""
+        new: dict[str, np.ndarray] = {}
+        stats, alarms = [], []
+        skipped = np.zeros(arr.shape[:2], dtype=bool)
+        for i, m in enumerate(self.members):
+            sub, s, a, sk = m._run_block(self._split(state, i), arr)
+            stats.append(s)
+            alarms.append(a)
+            skipped |= sk
+            for key, val in sub.items():
+                new[f"{i}:{key}"] = val
+        stat = np.max(np.stack(stats), axis=0)
+        alarm = np.any(np.stack(alarms), axis=0)
+        new["stat"] = stat[:, -1].copy() if stat.shape[1] else state["stat"]
+        return new, stat, alarm, skipped
+
+    def _run_block(
+        self, state: dict[str, np.ndarray], arr: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+        """Members through their compiled blocks; after an alarm every member restarts
+        (:meth:`~ssme_detect.detect.base.SequentialDetector._restarting_run`), so a bank
+        costs about the sum of its members, not a per-sample Python loop."""
+        if not self.restart:
+            return self._free_block(state, arr)
+        return self._restarting_run(state, arr, self._free_block)
 
     def _alarm_info(self, state: dict[str, np.ndarray], i: int) -> dict[str, Any]:
         return {"members": list(self.names)}

@@ -20,13 +20,14 @@ counted; ``restart=False`` keeps the statistic running instead.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .._validate import real_array
-from ..errors import DataError, describe
+from ssme_detect.core.errors import DataError, describe
+from ssme_detect.core.validate import real_array
 
 __all__ = ["Alarm", "DetectionResult", "SequentialDetector"]
 
@@ -212,6 +213,53 @@ class SequentialDetector(ABC):
         for k in range(n_samples):
             state, stat[:, k], alarm[:, k], skipped[:, k] = self._advance(state, arr[:, k])
         return state, stat, alarm, skipped
+
+    def _restarting_run(
+        self,
+        state: dict[str, np.ndarray],
+        arr: np.ndarray,
+        block: Callable[
+            [dict[str, np.ndarray], np.ndarray],
+            tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray],
+        ],
+        chunk: int = 256,
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_run_block` with restarts, from a fast ``block`` that never restarts.
+
+        ``block`` advances every stream over a block without restarting after alarms. Chunks
+        of ``chunk`` samples go through it for all streams at once; a stream that alarms in
+        a chunk is re-run from the sample after its alarm with a fresh state, as often as it
+        alarms, so the cost of an alarm is at most one chunk and the result is that of the
+        per-sample recursion with restarts.
+        """
+        n_runs, n, _ = arr.shape
+        stat = np.empty((n_runs, n))
+        alarm = np.zeros((n_runs, n), dtype=bool)
+        skipped = np.zeros((n_runs, n), dtype=bool)
+        cur = {k: np.array(v, copy=True) for k, v in state.items()}
+        for c0 in range(0, n, chunk):
+            c1 = min(c0 + chunk, n)
+            new, s, a, sk = block(cur, arr[:, c0:c1])
+            stat[:, c0:c1], alarm[:, c0:c1], skipped[:, c0:c1] = s, a, sk
+            hit = a.any(axis=1)
+            for key in cur:
+                cur[key][~hit] = new[key][~hit]
+            for i in np.flatnonzero(hit):
+                j = c0 + int(np.argmax(a[i]))
+                final = self._initial_state(1)
+                while j + 1 < c1:
+                    alarm[i, j + 1 : c1] = False
+                    st1, s1, a1, sk1 = block(self._initial_state(1), arr[i : i + 1, j + 1 : c1])
+                    stat[i, j + 1 : c1], alarm[i, j + 1 : c1] = s1[0], a1[0]
+                    skipped[i, j + 1 : c1] = sk1[0]
+                    if not a1[0].any():
+                        final = st1
+                        break
+                    j = j + 1 + int(np.argmax(a1[0]))
+                    final = self._initial_state(1)
+                for key in cur:
+                    cur[key][i] = final[key][0]
+        return cur, stat, alarm, skipped
 
     def run(self, r: np.ndarray, *, carry: bool = False) -> DetectionResult:
         """Run on whole records ``(n_samples, dim)`` or ``(n_runs, n_samples, dim)``.

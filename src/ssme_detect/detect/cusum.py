@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validate import check_positive
-from ..errors import ConfigError
-from .arl import threshold_for_arl0
-from .base import SequentialDetector
-from .gaussian import GaussianShift
-from .kernels import CUSUM_KIND, LLRRecursion
+from ssme_detect.core.errors import ConfigError
+from ssme_detect.core.validate import check_positive
+from ssme_detect.detect.arl import threshold_for_arl0
+from ssme_detect.detect.base import SequentialDetector
+from ssme_detect.detect.gaussian import GaussianShift
+from ssme_detect.detect.kernels import CUSUM_KIND, LLRRecursion
 
 __all__ = ["CUSUM"]
 

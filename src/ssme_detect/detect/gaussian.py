@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from .._validate import real_array
-from ..errors import ConfigError, describe
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.validate import real_array
 
 __all__ = ["GaussianShift", "cholesky_factor", "whiten"]
 

@@ -25,19 +25,25 @@ of samples after it.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.stats import norm
 
-from .._validate import check_memory, check_positive, real_array
-from ..errors import ConfigError, DataError, describe
-from .base import SequentialDetector
-from .gaussian import cholesky_factor, whiten
-from .glr_kernel import glr_block, glr_scan
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.validate import check_memory, check_positive, real_array
+from ssme_detect.detect.base import SequentialDetector
+from ssme_detect.detect.gaussian import cholesky_factor, whiten
+from ssme_detect.detect.glr_kernel import glr_block, glr_scan
 
-__all__ = ["GLR", "GLREstimate"]
+__all__ = ["GLR", "SINGULAR_RTOL", "GLREstimate"]
+
+SINGULAR_RTOL = 1e-12
+"""A window's :math:`C_n` is singular when its smallest eigenvalue is below this fraction of
+its largest: :math:`C_n^{-1}` would then carry errors of order one (condition :math:`\\times`
+machine epsilon)."""
 
 
 @dataclass(frozen=True)
@@ -113,9 +119,12 @@ class GLR(SequentialDetector):
         c = np.cumsum(np.einsum("ipq,ipr->iqr", self._w, self._w), axis=0)
         # windows whose C_n is singular (a signature that starts at zero, e.g. an input
         # fault seen one sample late) carry no estimate: their C_n^-1 is set to 0, so their
-        # statistic is 0 and the scan passes them over
+        # statistic is 0 and the scan passes them over. Singular is judged per window, on
+        # C_n's own eigenvalue ratio (not against the largest C of the window, which grows
+        # with n): an ill-conditioned covariance (condition 1e8, say) must not drop the
+        # short windows, nor push a step off its fast projection path.
         eig = np.linalg.eigvalsh(c)
-        ok = eig.min(axis=1) > 1e-9 * max(float(eig.max()), 1e-300)
+        ok = eig.min(axis=1) > SINGULAR_RTOL * np.maximum(eig.max(axis=1), 1e-300)
         if not ok[-1]:
             raise ConfigError(
                 "the signature makes C singular over the whole window: some fault component "
@@ -123,6 +132,13 @@ class GLR(SequentialDetector):
             )
         self._c_inv = np.zeros_like(c)
         self._c_inv[ok] = np.linalg.inv(c[ok])
+        if self._is_step and not ok[0]:  # pragma: no cover - a constant G with C_1 singular
+            warnings.warn(
+                "GLR: the step signature's first window is numerically singular, so the scan "
+                "takes its general path (slower by about the window length)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         self._is_step = self._is_step and bool(ok[0])
         self._first = int(np.argmax(ok))  # the shortest informative window is first + 1
         w0 = self._w[0]

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError, DataError, describe
-from ..ident.alpha import AlphaModel
-from .gaussian import cholesky_factor
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.detect.gaussian import cholesky_factor
+from ssme_detect.ident.alpha import AlphaModel
 
 __all__ = ["InnovationsResult", "KalmanInnovations", "MMAEResult", "mmae_bank"]
 

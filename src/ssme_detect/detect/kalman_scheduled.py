@@ -2,7 +2,7 @@ r"""Kalman innovations of a scheduled (linked) model, gains from filterpy, batch
 
 The filter is the state-space model of eq. (12) with a measurement correction. With the
 model's matrices of the step from :math:`n` to :math:`n+1` taken at the schedule
-:math:`r_n` (as in :mod:`ssme_detect.residuals`), the prediction of sample :math:`n`
+:math:`r_n` (as in :mod:`ssme_detect.residuals.generators`), the prediction of sample :math:`n`
 uses those of :math:`r_{n-1}`:
 
 .. math::
@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError, DataError, describe
-from ..residuals import ScheduledModel
-from .gaussian import cholesky_factor
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.detect.gaussian import cholesky_factor
+from ssme_detect.residuals.generators import ScheduledModel
 
 __all__ = ["KalmanGains", "ScheduledInnovations", "ScheduledKalman"]
 

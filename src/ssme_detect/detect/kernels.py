@@ -20,8 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..errors import DataError
-from .base import Alarm, check_sample
+from ssme_detect.core.errors import DataError
+from ssme_detect.detect.base import Alarm, check_sample
 
 __all__ = ["CUSUM_KIND", "SPRT_KIND", "LLRRecursion", "llr_block", "llr_step", "llr_update"]
 

@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError, describe
-from ..residuals import ScheduledModel, StateSpaceModel, StateVariableFilter
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.residuals.generators import ScheduledModel, StateSpaceModel, StateVariableFilter
 
 __all__ = ["fault_signature"]
 

@@ -24,11 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import check_in_range, check_positive
-from ..errors import ConfigError, DataError, describe
-from .base import SequentialDetector
-from .gaussian import GaussianShift
-from .kernels import SPRT_KIND, LLRRecursion
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.validate import check_in_range, check_positive
+from ssme_detect.detect.base import SequentialDetector
+from ssme_detect.detect.gaussian import GaussianShift
+from ssme_detect.detect.kernels import SPRT_KIND, LLRRecursion
 
 __all__ = ["SPRT", "SPRTDecisions", "wald_asn"]
 

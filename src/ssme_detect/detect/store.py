@@ -1,10 +1,10 @@
 """Saving and loading calibrated detectors: one verified artefact file, never pickle.
 
-:func:`save_detector` writes one artefact (:mod:`ssme_detect.artefact`, suffix ``.sdm``):
+:func:`save_detector` writes one artefact (:mod:`ssme_detect.core.artefact`, suffix ``.sdm``):
 the detector kind and its scalar settings as the JSON document, covariances, shifts and
 signatures as arrays, the whole file covered by its SHA-256. :func:`load_detector`
 verifies every byte, then rebuilds the detector, and refuses a damaged, foreign or
-malformed file with a :class:`~ssme_detect.errors.DataError`.
+malformed file with a :class:`~ssme_detect.core.errors.DataError`.
 """
 
 from __future__ import annotations
@@ -14,16 +14,17 @@ from typing import Any
 
 import numpy as np
 
-from ..artefact import Fields, read_artefact, write_artefact
-from ..errors import ConfigError, DataError
-from .base import SequentialDetector
-from .cusum import CUSUM
-from .gaussian import GaussianShift
-from .glr import GLR
-from .sprt import SPRT
-from .threshold import NPThreshold
+from ssme_detect.core.artefact import Fields, read_artefact, write_artefact
+from ssme_detect.core.errors import ConfigError, DataError
+from ssme_detect.detect.base import SequentialDetector
+from ssme_detect.detect.cusum import CUSUM
+from ssme_detect.detect.gaussian import GaussianShift
+from ssme_detect.detect.glr import GLR
+from ssme_detect.detect.mewma import MEWMA
+from ssme_detect.detect.sprt import SPRT
+from ssme_detect.detect.threshold import NPThreshold
 
-__all__ = ["SCHEMA", "detector_from", "load_detector", "save_detector"]
+__all__ = ["SCHEMA", "detector_document", "detector_from", "load_detector", "save_detector"]
 
 SCHEMA = "ssme-detect/detector/2"
 
@@ -62,14 +63,24 @@ def _describe(det: SequentialDetector) -> tuple[dict[str, Any], dict[str, np.nda
             },
             {"cov": det._chol @ det._chol.T, "signature": sig},
         )
+    if isinstance(det, MEWMA):
+        return (
+            {"kind": "mewma", "lam": det.lam, "h": det.h, "restart": det.restart},
+            {"cov": det.cov},
+        )
     raise ConfigError(f"cannot save a detector of type {type(det).__name__}")
+
+
+def detector_document(det: SequentialDetector) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The document and arrays that describe ``det`` (what :func:`detector_from` reads)."""
+    return _describe(det)
 
 
 def _shift(f: Fields) -> GaussianShift:
     return GaussianShift(f.array("nu", ndim=1), f.array("cov", ndim=2))
 
 
-_KINDS = ("cusum", "sprt", "np", "glr")
+_KINDS = ("cusum", "sprt", "np", "glr", "mewma")
 
 
 def _build(f: Fields) -> SequentialDetector:
@@ -95,6 +106,8 @@ def _build(f: Fields) -> SequentialDetector:
             mode=f.value("mode", str),
             threshold=f.array("threshold"),
         )
+    if kind == "mewma":
+        return MEWMA(f.array("cov", ndim=2), num("lam"), num("h"), restart=flag("restart"))
     return GLR(
         f.array("cov", ndim=2),
         num("threshold"),

@@ -30,10 +30,10 @@ import math
 import numpy as np
 from scipy.stats import binom, chi2, norm
 
-from .._validate import check_finite, real_array
-from ..errors import ConfigError, DataError, describe
-from .base import Alarm, SequentialDetector, check_sample
-from .gaussian import cholesky_factor
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.validate import check_finite, real_array
+from ssme_detect.detect.base import Alarm, SequentialDetector, check_sample
+from ssme_detect.detect.gaussian import cholesky_factor
 
 __all__ = ["NPThreshold"]
 

@@ -6,20 +6,20 @@ chamber as gas volumes, a quasi-static liquid network with affinity-law pumps, v
 actuators, a 50 Hz Pc/MR controller, faults and a sensor layer. See docs/engine.md.
 """
 
-from .analysis import Linearization, StepResponse, linearize, step_response
-from .faults import FAULT_MODES, Fault, FaultMode, parse_fault, parse_faults
-from .model import EngineModel, default_engine
-from .parameters import EngineParameters, calibrate, parameter_table
-from .plant import PAPER_OUTPUTS, SSMEPlant
-from .profiles import (
+from ssme_detect.engine.analysis import Linearization, StepResponse, linearize, step_response
+from ssme_detect.engine.faults import FAULT_MODES, Fault, FaultMode, parse_fault, parse_faults
+from ssme_detect.engine.model import EngineModel, default_engine
+from ssme_detect.engine.parameters import EngineParameters, calibrate, parameter_table
+from ssme_detect.engine.plant import PAPER_OUTPUTS, SSMEPlant
+from ssme_detect.engine.profiles import (
     CommandHistory,
     RequestProfile,
     flight_profile,
     paper_profile,
     steady_profile,
 )
-from .sensors import DEFAULT_NOISE, SensorModel
-from .simulate import (
+from ssme_detect.engine.sensors import DEFAULT_NOISE, SensorModel
+from ssme_detect.engine.simulate import (
     COLUMNS,
     ControllerSettings,
     IntegratorSettings,
@@ -28,8 +28,8 @@ from .simulate import (
     simulate,
     simulate_batch,
 )
-from .thermo import ThermoTable, load_thermo_table
-from .trim import MR_RANGE, POWER_RANGE, TrimPoint, steady_state, trim
+from ssme_detect.engine.thermo import ThermoTable, load_thermo_table
+from ssme_detect.engine.trim import MR_RANGE, POWER_RANGE, TrimPoint, steady_state, trim
 
 __all__ = [
     "COLUMNS",

@@ -18,13 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import check_in_range, check_positive
-from ..errors import describe
-from . import layout as L
-from .model import EngineModel
-from .profiles import CommandHistory
-from .simulate import simulate
-from .trim import trim
+from ssme_detect.core.errors import describe
+from ssme_detect.core.validate import check_in_range, check_positive
+from ssme_detect.engine import layout as L
+from ssme_detect.engine.model import EngineModel
+from ssme_detect.engine.profiles import CommandHistory
+from ssme_detect.engine.simulate import simulate
+from ssme_detect.engine.trim import trim
 
 __all__ = ["Linearization", "StepResponse", "linearize", "step_response"]
 

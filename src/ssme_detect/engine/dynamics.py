@@ -43,10 +43,10 @@ import math
 import numpy as np
 from numba import njit
 
-from . import layout as L
-from .components import actuator_rate, pump_power, servo_rate, turbine, valve_area
-from .network import solve_fuel, solve_ox
-from .thermo import lookup
+from ssme_detect.engine import layout as L
+from ssme_detect.engine.components import actuator_rate, pump_power, servo_rate, turbine, valve_area
+from ssme_detect.engine.network import solve_fuel, solve_ox
+from ssme_detect.engine.thermo import lookup
 
 __all__ = ["CCV_CORNER", "N_WORK", "ccv_schedule", "effective_commands", "rhs"]
 

@@ -32,8 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import FaultSpecError, describe
-from . import layout as L
+from ssme_detect.core.errors import FaultSpecError, describe
+from ssme_detect.engine import layout as L
 
 __all__ = [
     "FAULT_MODES",

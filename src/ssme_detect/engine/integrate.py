@@ -32,8 +32,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import layout as L
-from .dynamics import N_WORK, rhs
+from ssme_detect.engine import layout as L
+from ssme_detect.engine.dynamics import N_WORK, rhs
 
 __all__ = ["N_CTRL_HEAD", "STATUS_NETWORK", "STATUS_NONFINITE", "integrate_batch"]
 

@@ -14,12 +14,12 @@ from functools import cached_property, lru_cache
 
 import numpy as np
 
-from ..errors import ConfigError, SimulationError, describe
-from . import layout as L
-from .dynamics import N_WORK, rhs
-from .faults import Fault, fault_vector
-from .parameters import Calibration, EngineParameters, calibrate
-from .thermo import ThermoTable, load_thermo_table
+from ssme_detect.core.errors import ConfigError, SimulationError, describe
+from ssme_detect.engine import layout as L
+from ssme_detect.engine.dynamics import N_WORK, rhs
+from ssme_detect.engine.faults import Fault, fault_vector
+from ssme_detect.engine.parameters import Calibration, EngineParameters, calibrate
+from ssme_detect.engine.thermo import ThermoTable, load_thermo_table
 
 __all__ = ["EngineModel", "default_engine"]
 
@@ -135,7 +135,7 @@ class EngineModel:
         """State derivative and outputs at state ``x``, time ``t`` and valve command ``cmd``.
 
         ``cmd`` defaults to the current valve positions (so the actuators are at rest).
-        Raises :class:`~ssme_detect.errors.SimulationError` if the liquid network does not
+        Raises :class:`~ssme_detect.core.errors.SimulationError` if the liquid network does not
         converge at this state.
         """
         x = np.ascontiguousarray(x, dtype=np.float64)

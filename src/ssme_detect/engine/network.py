@@ -31,8 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import layout as L
-from .components import orifice, pump_flow
+from ssme_detect.engine import layout as L
+from ssme_detect.engine.components import orifice, pump_flow
 
 __all__ = ["solve_fuel", "solve_ox"]
 

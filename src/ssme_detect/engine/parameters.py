@@ -20,11 +20,11 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from .._validate import check_finite
-from ..errors import ConfigError, describe
-from . import layout as L
-from .components import sqrt_reg, turbine
-from .thermo import ThermoTable, load_thermo_table
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.validate import check_finite
+from ssme_detect.engine import layout as L
+from ssme_detect.engine.components import sqrt_reg, turbine
+from ssme_detect.engine.thermo import ThermoTable, load_thermo_table
 
 __all__ = ["Calibration", "EngineParameters", "calibrate", "parameter_table"]
 

@@ -1,4 +1,4 @@
-"""The SSME engine model as a :class:`~ssme_detect.plant.Plant`.
+"""The SSME engine model as a :class:`~ssme_detect.core.plant.Plant`.
 
 Inputs are the OPOV and FPOV commands (deg), outputs the paper's four measurements
 (chamber pressure, mixture ratio, HPFT and HPOT speeds) or any outputs named.
@@ -11,13 +11,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import check_positive
-from ..errors import ConfigError, DataError, describe
-from .faults import Fault, parse_faults
-from .model import EngineModel
-from .profiles import CommandHistory
-from .sensors import SensorModel
-from .simulate import COLUMNS, UNITS, IntegratorSettings, Scenario, simulate_batch
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.validate import check_positive
+from ssme_detect.engine.faults import Fault, parse_faults
+from ssme_detect.engine.model import EngineModel
+from ssme_detect.engine.profiles import CommandHistory
+from ssme_detect.engine.sensors import SensorModel
+from ssme_detect.engine.simulate import COLUMNS, UNITS, IntegratorSettings, Scenario, simulate_batch
 
 __all__ = ["PAPER_OUTPUTS", "SSMEPlant"]
 

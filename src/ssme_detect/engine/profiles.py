@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validate import check_in_range, check_positive
-from ..errors import ConfigError, DataError
-from ..fileio import check_csv_header
-from .trim import MR_RANGE, POWER_RANGE
+from ssme_detect.core.errors import ConfigError, DataError
+from ssme_detect.core.fileio import check_csv_header
+from ssme_detect.core.validate import check_in_range, check_positive
+from ssme_detect.engine.trim import MR_RANGE, POWER_RANGE
 
 __all__ = [
     "CommandHistory",

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..errors import SimulationError
-from . import layout as L
-from .faults import Fault
-from .model import EngineModel
+from ssme_detect.core.errors import SimulationError
+from ssme_detect.engine import layout as L
+from ssme_detect.engine.faults import Fault
+from ssme_detect.engine.model import EngineModel
 
 __all__ = ["integrate_reference"]
 

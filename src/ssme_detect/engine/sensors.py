@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import check_finite, check_positive
-from ..errors import ConfigError, describe
-from .faults import Fault
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.validate import check_finite, check_positive
+from ssme_detect.engine.faults import Fault
 
 __all__ = ["DEFAULT_NOISE", "SensorModel"]
 

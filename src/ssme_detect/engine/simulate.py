@@ -1,4 +1,4 @@
-"""Simulate the engine: profiles and faults in, sampled :class:`~ssme_detect.data.Run` out.
+"""Simulate the engine: profiles and faults in, sampled :class:`~ssme_detect.core.data.Run` out.
 
 Three modes:
 
@@ -27,17 +27,29 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validate import check_in_range, check_memory, check_positive, check_sample_grid, check_seed
-from ..data import Run, RunBatch
-from ..errors import ConfigError, SimulationError, describe
-from . import layout as L
-from .faults import Fault, bind_time, fault_vector, parse_faults
-from .integrate import N_CTRL_HEAD, STATUS_NETWORK, feedforward, integrate_batch
-from .model import EngineModel, default_engine
-from .parameters import EngineParameters
-from .profiles import CommandHistory, RequestProfile, flight_profile, paper_profile, steady_profile
-from .sensors import SensorModel
-from .trim import steady_state, trim, trim_map
+from ssme_detect.core.data import Run, RunBatch
+from ssme_detect.core.errors import ConfigError, SimulationError, describe
+from ssme_detect.core.validate import (
+    check_in_range,
+    check_memory,
+    check_positive,
+    check_sample_grid,
+    check_seed,
+)
+from ssme_detect.engine import layout as L
+from ssme_detect.engine.faults import Fault, bind_time, fault_vector, parse_faults
+from ssme_detect.engine.integrate import N_CTRL_HEAD, STATUS_NETWORK, feedforward, integrate_batch
+from ssme_detect.engine.model import EngineModel, default_engine
+from ssme_detect.engine.parameters import EngineParameters
+from ssme_detect.engine.profiles import (
+    CommandHistory,
+    RequestProfile,
+    flight_profile,
+    paper_profile,
+    steady_profile,
+)
+from ssme_detect.engine.sensors import SensorModel
+from ssme_detect.engine.trim import steady_state, trim, trim_map
 
 __all__ = [
     "COLUMNS",
@@ -381,7 +393,7 @@ def check_run_size(
     ------
     ConfigError
         When ``dt`` does not divide ``duration``, an onset lies outside the run, or the run
-        would need more memory than :func:`~ssme_detect._validate.memory_budget`.
+        would need more memory than :func:`~ssme_detect.core.validate.memory_budget`.
     """
     nm = names or {}
     dt = check_positive(nm.get("dt", "dt"), dt)

@@ -49,7 +49,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from ssme_detect.errors import DataError, describe
+from ssme_detect.core.errors import DataError, describe
 
 __all__ = [
     "CP",

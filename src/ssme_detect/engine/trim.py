@@ -17,10 +17,10 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import root
 
-from .._validate import check_in_range
-from ..errors import SimulationError
-from . import layout as L
-from .model import EngineModel
+from ssme_detect.core.errors import SimulationError
+from ssme_detect.core.validate import check_in_range
+from ssme_detect.engine import layout as L
+from ssme_detect.engine.model import EngineModel
 
 __all__ = [
     "MR_RANGE",

@@ -1,7 +1,7 @@
 """Diagnosing the sim-to-real gap: where the mismatch lies, which effect causes it, how much.
 
-:mod:`~ssme_detect.gap.intake` (files, names, units, the model's grid, dropouts),
-:mod:`~ssme_detect.gap.units`, :mod:`~ssme_detect.gap.align` (time alignment by
+:mod:`~ssme_detect.core.intake` (files, names, units, the model's grid, dropouts),
+:mod:`~ssme_detect.core.units`, :mod:`~ssme_detect.gap.align` (time alignment by
 cross-correlation), :mod:`~ssme_detect.gap.where` (per channel, segment, region,
 frequency band; whiteness and cross-correlation), :mod:`~ssme_detect.gap.model_error`
 (the model-error model and its confidence region), :mod:`~ssme_detect.gap.effects` (the
@@ -13,11 +13,11 @@ pairs), :mod:`~ssme_detect.gap.how_much` (before and after on held-out runs),
 downstream study of the detector and the classifier (:mod:`~ssme_detect.gap.downstream`).
 """
 
-from .align import Alignment, align_runs, estimate_lag
-from .diagnosis import GapResult, diagnose_gap
-from .intake import RealRuns, read_runs, resample
-from .trials import gap_trials
-from .units import UNITS, convert
+from ssme_detect.core.intake import RealRuns, read_runs, resample
+from ssme_detect.core.units import UNITS, convert
+from ssme_detect.gap.align import Alignment, align_runs, estimate_lag
+from ssme_detect.gap.diagnosis import GapResult, diagnose_gap
+from ssme_detect.gap.trials import gap_trials
 
 __all__ = [
     "UNITS",

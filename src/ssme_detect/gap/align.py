@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DataError, describe
-from .intake import RealRuns
+from ssme_detect.core.errors import DataError, describe
+from ssme_detect.core.intake import RealRuns
 
 __all__ = ["Alignment", "align_runs", "estimate_lag", "run_length", "shift"]
 

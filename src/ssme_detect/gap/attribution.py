@@ -83,12 +83,12 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from ..errors import ConfigError, describe
-from .effects import EFFECTS, Effect
-from .intake import hold_gaps
-from .screen import CONFIRM, screen_pieces
-from .structure import structure_z
-from .where import channel_nrmse
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.intake import hold_gaps
+from ssme_detect.gap.effects import EFFECTS, Effect
+from ssme_detect.gap.screen import CONFIRM, screen_pieces
+from ssme_detect.gap.structure import structure_z
+from ssme_detect.gap.where import channel_nrmse
 
 #: A held-out gap within this many noise standard deviations of zero is no gap.
 NO_GAP_Z = 3.0
@@ -639,7 +639,7 @@ def attribute(
     fits: list[Fit] = []
     thetas: dict[tuple[str, str], tuple[Candidate, float]] = {}
     scores: dict[tuple[str, str], np.ndarray] = {}
-    from ..progress import track
+    from ssme_detect.core.progress import track
 
     for c in track(cands, "which effect: fitting the candidates", total=len(cands)):
         if c.effect.name == "noise":

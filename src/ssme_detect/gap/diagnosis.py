@@ -1,6 +1,6 @@
 r"""The gap diagnosis end to end: where, which, how much.
 
-:func:`diagnose_gap` takes real runs (:func:`~ssme_detect.gap.intake.read_runs`) and
+:func:`diagnose_gap` takes real runs (:func:`~ssme_detect.core.intake.read_runs`) and
 either paired simulated runs with the same inputs (aligned to the real ones by their
 inputs, :mod:`~ssme_detect.gap.align`) or a simulator it can re-run
 (:mod:`~ssme_detect.gap.simulators`). It reports
@@ -25,14 +25,20 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, DataError, describe
-from .align import align_runs, run_length
-from .attribution import Attribution, attribute, candidates
-from .how_much import how_much
-from .intake import RealRuns
-from .model_error import ModelErrorModel, fit_model_error
-from .simulators import Simulator
-from .where import band_coherence, channel_nrmse, correlations, region_nrmse, segment_nrmse
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.intake import RealRuns
+from ssme_detect.gap.align import align_runs, run_length
+from ssme_detect.gap.attribution import Attribution, attribute, candidates
+from ssme_detect.gap.how_much import how_much
+from ssme_detect.gap.model_error import ModelErrorModel, fit_model_error
+from ssme_detect.gap.simulators import Simulator
+from ssme_detect.gap.where import (
+    band_coherence,
+    channel_nrmse,
+    correlations,
+    region_nrmse,
+    segment_nrmse,
+)
 
 __all__ = ["BANDS_HZ", "GapResult", "diagnose_gap"]
 
@@ -185,7 +191,7 @@ def diagnose_gap(
     if empty:
         raise DataError(f"output columns {empty} hold no valid sample in any run")
     _refuse_constant(real)
-    from ..progress import stage
+    from ssme_detect.core.progress import stage
 
     where: dict[str, Any] = {}
     stage("where: channels, segments, operating regions and bands")

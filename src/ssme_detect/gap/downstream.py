@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import check_seed
-from ..engine.sensors import DEFAULT_NOISE
-from .hidden import HiddenEffect, hidden_outputs
+from ssme_detect.core.validate import check_seed
+from ssme_detect.engine.sensors import DEFAULT_NOISE
+from ssme_detect.gap.hidden import HiddenEffect, hidden_outputs
 
 __all__ = ["DEFAULT_STUDY", "downstream_study"]
 
@@ -69,16 +69,16 @@ def downstream_study(
     notes). Returns the diagnosis' answer, the detector's false-alarm probability per
     sample (design ``alpha``) and the classifier's valve accuracy and severity MAE
     [deg], before and after."""
-    from ..classify import TwoLevelClassifier
-    from ..detect import NPThreshold
-    from ..engine import simulate
-    from ..engine.simulate import resolve_profile
-    from ..pipeline import default_linked_model, schedule_of
-    from ..reproduce import interpolated_faults, stuck_test_faults
-    from ..residuals import StateSpaceModel
-    from .diagnosis import diagnose_gap
-    from .intake import RealRuns
-    from .simulators import EngineSimulator
+    from ssme_detect.classify import TwoLevelClassifier
+    from ssme_detect.core.intake import RealRuns
+    from ssme_detect.detect import NPThreshold
+    from ssme_detect.engine import simulate
+    from ssme_detect.engine.simulate import resolve_profile
+    from ssme_detect.gap.diagnosis import diagnose_gap
+    from ssme_detect.gap.simulators import EngineSimulator
+    from ssme_detect.residuals.generators import StateSpaceModel
+    from ssme_detect.ssme.engine_residuals import default_linked_model, schedule_of
+    from ssme_detect.ssme.reproduce import interpolated_faults, stuck_test_faults
 
     check_seed("seed", seed)
     lm = linked if linked is not None else default_linked_model()

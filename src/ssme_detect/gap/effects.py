@@ -68,8 +68,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError, describe
-from .align import shift
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.gap.align import shift
 
 __all__ = ["EFFECTS", "Effect", "effect"]
 

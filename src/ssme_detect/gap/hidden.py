@@ -64,8 +64,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError, describe
-from .effects import EFFECTS
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.gap.effects import EFFECTS
 
 __all__ = ["DRIFT_T_S", "FINE", "PILOT_TAU_S", "HiddenEffect", "equivalent", "hidden_outputs"]
 
@@ -119,8 +119,8 @@ def _valve(channel: str) -> str:
 
 
 def _engine_and_faults(h: HiddenEffect | None) -> tuple[object | None, tuple[str, ...]]:
-    from ..engine import layout as L
-    from ..engine.model import default_engine
+    from ssme_detect.engine import layout as L
+    from ssme_detect.engine.model import default_engine
 
     if h is None:
         return None, ()
@@ -177,8 +177,8 @@ def _fine_run(
     u: np.ndarray, dt: float, h: HiddenEffect | None, idx: Sequence[int], extra: Sequence[str]
 ) -> np.ndarray:
     """Noise-free engine outputs ``(R, N * FINE, p)`` on the fine grid."""
-    from ..engine.profiles import CommandHistory
-    from ..engine.simulate import Scenario, simulate_batch
+    from ssme_detect.engine.profiles import CommandHistory
+    from ssme_detect.engine.simulate import Scenario, simulate_batch
 
     r = u.shape[0]
     dtf = dt / FINE
@@ -189,8 +189,8 @@ def _fine_run(
             uf[i, :, j] = _stick_slip(uf[i, :, j], h.theta, dtf)
     from dataclasses import replace
 
-    from ..engine.faults import parse_faults
-    from .simulators import engine_faults
+    from ssme_detect.engine.faults import parse_faults
+    from ssme_detect.gap.simulators import engine_faults
 
     parsed = engine_faults(extra)
     model, faults = _engine_and_faults(h)
@@ -244,7 +244,7 @@ def hidden_outputs(
     except for the hidden ``noise`` effect (drawn from ``rng``); ``sigma`` is each
     output's sensor noise (the saturation knee); ``faults`` are engine faults to add
     (a stuck valve, for faulted "real" runs)."""
-    from ..engine.simulate import COLUMNS
+    from ssme_detect.engine.simulate import COLUMNS
 
     bad = [c for c in outputs if c not in COLUMNS]
     if bad:
@@ -285,8 +285,8 @@ def equivalent(h: HiddenEffect, t_s: np.ndarray, ref: float) -> float:
     if h.effect == "saturation":
         return float(ref - th)
     if h.effect == "valve-characteristic":
-        from ..engine import layout as L
-        from ..engine.model import default_engine
+        from ssme_detect.engine import layout as L
+        from ssme_detect.engine.model import default_engine
 
         c = default_engine().coef
         th_d = float(c[L.C_TH_OPOV_D] if _valve(h.channel) == "OPOV" else c[L.C_TH_FPOV_D])

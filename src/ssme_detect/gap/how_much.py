@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from .attribution import Attribution, Simulator, ljung_box_p
-from .where import channel_nrmse
+from ssme_detect.gap.attribution import Attribution, Simulator, ljung_box_p
+from ssme_detect.gap.where import channel_nrmse
 
 __all__ = ["false_alarm_rate", "how_much"]
 
@@ -36,7 +36,7 @@ def false_alarm_rate(e: np.ndarray, var: np.ndarray, alpha: float) -> tuple[floa
     """Alarms per valid sample of the :math:`\\chi^2` test on residuals ``e`` ``(R, N, p)``
     designed for covariance ``diag(var)`` at ``alpha``, and the number of valid samples
     (those with every channel finite)."""
-    from ..detect import NPThreshold
+    from ssme_detect.detect import NPThreshold
 
     flat = e.reshape(-1, e.shape[-1])
     ok = np.isfinite(flat).all(axis=1)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DataError
+from ssme_detect.core.errors import DataError
 
 __all__ = ["ModelErrorModel", "fit_model_error", "lag_matrix"]
 

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ..fileio import atomic_write, ensure_folder
-from .diagnosis import GapResult
+from ssme_detect.core.fileio import atomic_write, ensure_folder
+from ssme_detect.gap.diagnosis import GapResult
 
 __all__ = ["downstream_markdown", "gap_markdown", "trials_markdown", "write_gap_report"]
 

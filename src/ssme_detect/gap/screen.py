@@ -27,7 +27,7 @@ import math
 import numpy as np
 from scipy.signal import fftconvolve
 
-from .model_error import lag_matrix
+from ssme_detect.gap.model_error import lag_matrix
 
 __all__ = ["CONFIRM", "MEMORY_S", "fir_responses", "screen_pieces"]
 

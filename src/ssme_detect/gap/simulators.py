@@ -23,12 +23,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ConfigError, describe
-from .intake import RealRuns
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.intake import RealRuns
 
 if TYPE_CHECKING:
-    from ..engine import EngineModel
-    from ..engine.faults import Fault
+    from ssme_detect.engine import EngineModel
+    from ssme_detect.engine.faults import Fault
 
 __all__ = [
     "EngineSimulator",
@@ -50,8 +50,8 @@ def off_design_engine(
     efficiency lowered by ``hpft_efficiency_loss`` (a fraction) and both pump inlet
     pressures offset by ``inlet_offset_psia``, without recalibrating (so the change shows,
     as it would on a real engine whose model assumed the design values)."""
-    from ..engine import layout as L
-    from ..engine.model import default_engine
+    from ssme_detect.engine import layout as L
+    from ssme_detect.engine.model import default_engine
 
     model = default_engine()  # calibrated once
     c = model.coef
@@ -67,7 +67,7 @@ def off_design_engine(
 def engine_faults(specs: Sequence[str]) -> tuple[Fault, ...]:
     """``specs`` parsed, refusing sensor faults: the simulated outputs here are
     noise-free, and a sensor fault belongs to the real side."""
-    from ..engine.faults import parse_faults
+    from ssme_detect.engine.faults import parse_faults
 
     parsed = parse_faults(list(specs))
     sensor = [f.spec for f in parsed if f.is_sensor]
@@ -93,7 +93,7 @@ class EngineSimulator:
         inlet_offset_psia: float = 0.0,
         faults: Sequence[str] = (),
     ) -> None:
-        from ..engine.simulate import COLUMNS
+        from ssme_detect.engine.simulate import COLUMNS
 
         if tuple(inputs) != ("opov_cmd_deg", "fpov_cmd_deg"):
             raise ConfigError(
@@ -116,8 +116,8 @@ class EngineSimulator:
     def design_inputs(self) -> dict[str, float]:
         """The valves' design positions [deg] (where the model's flow characteristics
         were calibrated)."""
-        from ..engine import layout as L
-        from ..engine.model import default_engine
+        from ssme_detect.engine import layout as L
+        from ssme_detect.engine.model import default_engine
 
         c = (self._model or default_engine()).coef
         return {"opov_cmd_deg": float(c[L.C_TH_OPOV_D]), "fpov_cmd_deg": float(c[L.C_TH_FPOV_D])}
@@ -135,9 +135,9 @@ class EngineSimulator:
                                inlet_offset_psia=offset, faults=self.faults)  # fmt: skip
 
     def __call__(self, u: np.ndarray) -> np.ndarray:
-        from ..engine.faults import parse_faults
-        from ..engine.profiles import CommandHistory
-        from ..engine.simulate import Scenario, simulate_batch
+        from ssme_detect.engine.faults import parse_faults
+        from ssme_detect.engine.profiles import CommandHistory
+        from ssme_detect.engine.simulate import Scenario, simulate_batch
 
         n = u.shape[1]
         t = np.arange(n) * self.dt
@@ -181,8 +181,8 @@ def linked_simulator(path: str, real: RealRuns, schedule_tau_s: float = 0.5) -> 
     """A saved linked model driven by the inputs (see the module notes)."""
     import warnings
 
-    from ..ident.linked import ExtrapolationWarning, LinkedModel
-    from ..residuals import StateSpaceModel
+    from ssme_detect.ident.linked import ExtrapolationWarning, LinkedModel
+    from ssme_detect.residuals.generators import StateSpaceModel
 
     lm = LinkedModel.load(path)
     if lm.n_inputs != len(real.inputs) or lm.n_outputs != len(real.outputs):

@@ -52,10 +52,10 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import check_seed
-from ..errors import ConfigError, describe
-from .effects import EFFECTS
-from .hidden import HiddenEffect, equivalent, hidden_outputs
+from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.core.validate import check_seed
+from ssme_detect.gap.effects import EFFECTS
+from ssme_detect.gap.hidden import HiddenEffect, equivalent, hidden_outputs
 
 __all__ = [
     "DETECTABLE_SNR",
@@ -126,7 +126,7 @@ class TrialSettings:
 
 
 def _sigma() -> np.ndarray:
-    from ..engine.sensors import DEFAULT_NOISE
+    from ssme_detect.engine.sensors import DEFAULT_NOISE
 
     return np.array([DEFAULT_NOISE[c] for c in OUTPUTS])
 
@@ -147,8 +147,8 @@ def draw_effect(rng: np.random.Generator) -> tuple[str, str, float, float]:
 
 
 def _profiles_commands(rng: np.random.Generator, s: TrialSettings) -> np.ndarray:
-    from ..engine.simulate import COLUMNS, Scenario, simulate_batch
-    from ..scenarios import random_profile
+    from ssme_detect.engine.simulate import COLUMNS, Scenario, simulate_batch
+    from ssme_detect.ssme.scenarios import random_profile
 
     profs = [
         random_profile(rng, s.duration_s, power=(67.0, 109.0), mr=(5.6, 6.4), n_segments=4)
@@ -239,10 +239,10 @@ def run_trial(index: int, seed: int, settings: TrialSettings | None = None) -> d
 
 
 def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
-    from ..engine.sensors import DEFAULT_NOISE
-    from .diagnosis import diagnose_gap
-    from .intake import RealRuns
-    from .simulators import EngineSimulator
+    from ssme_detect.core.intake import RealRuns
+    from ssme_detect.engine.sensors import DEFAULT_NOISE
+    from ssme_detect.gap.diagnosis import diagnose_gap
+    from ssme_detect.gap.simulators import EngineSimulator
 
     rng = np.random.default_rng([seed, index])
     name, channel, sign, target = draw_effect(rng)
@@ -405,7 +405,7 @@ def gap_trials(
         raise ConfigError(f"n_jobs must be an integer >= 1; got {describe(n_jobs)}")
     check_seed("seed", seed)
     s = settings or TrialSettings()
-    from ..progress import track
+    from ssme_detect.core.progress import track
 
     gen = Parallel(n_jobs=n_jobs, return_as="generator")(
         delayed(run_trial)(i, seed, s) for i in range(n)

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import DataError, describe
+from ssme_detect.core.errors import DataError, describe
 
 __all__ = [
     "Z99",

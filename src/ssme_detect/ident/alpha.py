@@ -37,9 +37,9 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from .._validate import check_positive
-from ..errors import ConfigError, DataError, describe
-from .schedule import ScheduledMatrices
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.validate import check_positive
+from ssme_detect.residuals.schedule import ScheduledMatrices
 
 __all__ = [
     "SCHEMA",
@@ -89,7 +89,8 @@ class AlphaStructure:
     indices
         :math:`(\mu_1, \dots, \mu_p)`, each an integer >= 1.
     n_inputs
-        :math:`m \ge 1`.
+        :math:`m \ge 0`; 0 makes a time series (outputs only: the deadbeat filter is the
+        one-step predictor, eqs. 7-8 with :math:`B` empty).
 
     Notes
     -----
@@ -118,7 +119,7 @@ class AlphaStructure:
             raise ConfigError("indices must hold at least one observability index; got ()")
         idx = tuple(_as_int(f"indices[{i}]", v, 1) for i, v in enumerate(self.indices))
         object.__setattr__(self, "indices", idx)
-        object.__setattr__(self, "n_inputs", _as_int("n_inputs", self.n_inputs, 1))
+        object.__setattr__(self, "n_inputs", _as_int("n_inputs", self.n_inputs, 0))
 
     # -- sizes --------------------------------------------------------------------------
     @property
@@ -361,7 +362,7 @@ class AlphaModel:
         u0 = np.zeros(self.m) if self.u0 is None else self.u0
         return y0, u0
 
-    # -- ScheduledModel interface of ssme_detect.residuals --------------------------------
+    # -- ScheduledModel interface of ssme_detect.residuals.generators ---------------------------
     @property
     def n_states(self) -> int:
         """Number of states ``n`` (residual-generator interface)."""

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validate import check_positive
-from ..errors import ConfigError
+from ssme_detect.core.errors import ConfigError
+from ssme_detect.core.validate import check_positive
 
 __all__ = ["multisine", "prbs"]
 

@@ -12,36 +12,35 @@ with :math:`L = KH` and the entries :math:`L_{(i,l),j}`, :math:`l > \mu_j`, left
 are zero). Each output is one linear regression; :math:`K = L H^{-1}` follows by a
 triangular solve. The regressors are column-scaled and solved by SVD; a numerical rank below
 the number of regressors (singular values under :math:`10^{-10}` of the largest) means the
-input does not excite the system and raises :class:`~ssme_detect.errors.DataError`.
+input does not excite the system and raises :class:`~ssme_detect.core.errors.DataError`.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
-from collections.abc import Iterable, Mapping, Sequence
+import warnings
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-from ..errors import ConfigError, DataError, describe
-from .alpha import AlphaModel, AlphaStructure
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.ident.alpha import AlphaModel, AlphaStructure
 
 __all__ = [
+    "STABILITY_CHOICES",
     "AlphaFit",
-    "IndexSelection",
+    "UnstableModelWarning",
     "fit_alpha",
     "identifiability_rank",
     "output_jacobian",
-    "select_indices",
+    "regression_widths",
+    "spectral_radius",
 ]
 
 RANK_RTOL = 1e-10
-HOLDOUT_FRACTION = 0.7
-_VAR_FLOOR = 1e-24  # relative floor on residual variances (noise-free data)
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,6 +62,11 @@ class AlphaFit:
         Rows of every regression: samples from :math:`n = \\mu` on, summed over records.
     condition
         Per output: 2-norm condition number of the column-scaled regressor matrix.
+    spectral_radius
+        :math:`\\rho(A)` of the fitted model (:func:`spectral_radius`).
+    ridge
+        The relative Tikhonov ridge of the fit: the one given, or the one that
+        ``stability="constrain"`` chose.
     """
 
     model: AlphaModel
@@ -71,31 +75,8 @@ class AlphaFit:
     residual_std: np.ndarray
     n_samples_used: int
     condition: tuple[float, ...]
-
-
-@dataclass(frozen=True, eq=False)
-class IndexSelection:
-    """Result of :func:`select_indices`.
-
-    Attributes
-    ----------
-    best
-        The index tuple with the lowest score (ties go to fewer parameters).
-    scores
-        Index tuple -> score (lower is better; ``inf`` where the fit failed).
-    criterion
-        ``"bic"`` or ``"holdout"``.
-    rejected
-        Index tuple -> why its fit failed (rank deficiency, too few samples).
-    fit
-        :func:`fit_alpha` of ``best`` on all the data.
-    """
-
-    best: tuple[int, ...]
-    scores: Mapping[tuple[int, ...], float]
-    criterion: str
-    rejected: Mapping[tuple[int, ...], str]
-    fit: AlphaFit
+    spectral_radius: float = math.nan
+    ridge: float = 0.0
 
 
 # -- data checks -------------------------------------------------------------------------
@@ -171,6 +152,41 @@ def _regressors(
     return dy[:, mu:, i].ravel(), x, meaning
 
 
+@dataclass(frozen=True)
+class _Regression:
+    """One output's regression, factorised once: any ridge is then a cheap solve."""
+
+    x: np.ndarray
+    target: np.ndarray
+    meaning: list[tuple[str, int, int]]
+    norms: np.ndarray
+    uu: np.ndarray
+    s: np.ndarray
+    vt: np.ndarray
+    rank: int
+    cond: float
+
+    @classmethod
+    def factorise(
+        cls, x: np.ndarray, target: np.ndarray, meaning: list[tuple[str, int, int]]
+    ) -> _Regression:
+        norms = np.sqrt(np.sum(x * x, axis=0))
+        norms[norms == 0.0] = 1.0
+        uu, s, vt = np.linalg.svd(x / norms, full_matrices=False)
+        rank = int(np.sum(s > RANK_RTOL * s[0])) if s[0] > 0 else 0
+        cond = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+        return cls(x, target, meaning, norms, uu, s, vt, rank, cond)
+
+    def solve(self, ridge: float) -> tuple[np.ndarray, float]:
+        r"""Coefficients and RSS for Tikhonov ``ridge``: :math:`\lambda = \mathrm{ridge}\,s_1^2`,
+        filter factors :math:`s_i/(s_i^2 + \lambda)` in place of :math:`1/s_i`."""
+        s = self.s
+        lam = ridge * s[0] ** 2
+        coef = (self.vt.T @ ((self.uu.T @ self.target) * s / (s * s + lam))) / self.norms
+        resid = self.target - self.x @ coef
+        return coef, float(resid @ resid)
+
+
 def _solve(
     x: np.ndarray, target: np.ndarray, ridge: float = 0.0
 ) -> tuple[np.ndarray, int, float, float]:
@@ -180,18 +196,37 @@ def _solve(
     :math:`\lambda = \mathrm{ridge}\cdot s_1^2` (relative to the largest singular value),
     i.e. the filter factors :math:`s_i/(s_i^2 + \lambda)` replace :math:`1/s_i`.
     """
-    norms = np.sqrt(np.sum(x * x, axis=0))
-    norms[norms == 0.0] = 1.0
-    xs = x / norms
-    uu, s, vt = np.linalg.svd(xs, full_matrices=False)
-    rank = int(np.sum(s > RANK_RTOL * s[0])) if s[0] > 0 else 0
-    cond = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
-    if rank < x.shape[1]:
-        return np.empty(0), rank, cond, math.nan
-    lam = ridge * s[0] ** 2
-    coef = (vt.T @ ((uu.T @ target) * s / (s * s + lam))) / norms
-    resid = target - x @ coef
-    return coef, rank, cond, float(resid @ resid)
+    reg = _Regression.factorise(x, target, [])
+    if reg.rank < x.shape[1]:
+        return np.empty(0), reg.rank, reg.cond, math.nan
+    coef, rss = reg.solve(ridge)
+    return coef, reg.rank, reg.cond, rss
+
+
+def regression_widths(structure: AlphaStructure) -> tuple[int, ...]:
+    """Columns of each output's regression (module docstring) for ``structure``."""
+    st = structure
+    return tuple(
+        int(st.h_mask[i].sum() + sum(min(mu_i, mj) for mj in st.indices)) + mu_i * st.m
+        for i, mu_i in enumerate(st.indices)
+    )
+
+
+def spectral_radius(model: AlphaModel) -> float:
+    r"""Spectral radius :math:`\rho(A) = \max_k |\lambda_k(A)|` of :math:`A = A_0 + KHC`.
+
+    The model is asymptotically stable when :math:`\rho(A) < 1`; the state-space model of
+    eqs. (9)-(10) runs :math:`A` free, so an unstable model's residual grows without bound.
+    """
+    return float(np.max(np.abs(np.linalg.eigvals(model.a)))) if model.n else 0.0
+
+
+class UnstableModelWarning(UserWarning):
+    """A fitted model whose spectral radius is 1 or more (:func:`fit_alpha`)."""
+
+
+STABILITY_CHOICES = ("warn", "raise", "constrain", "ignore")
+_MAX_CONSTRAIN_RIDGE = 1e3  # relative ridge at which A is within 1e-3 of the nilpotent A0
 
 
 def fit_alpha(
@@ -203,6 +238,8 @@ def fit_alpha(
     y0: np.ndarray | None = None,
     u0: np.ndarray | None = None,
     ridge: float = 0.0,
+    stability: str = "warn",
+    max_radius: float = 1.0,
 ) -> AlphaFit:
     r"""Identify :math:`H`, :math:`K` and :math:`B` of an alpha-canonical model.
 
@@ -210,6 +247,17 @@ def fit_alpha(
     squares on all samples :math:`n \ge \mu` of every record; then
 
     .. math:: K = L H^{-1} \quad (\text{triangular solve } K H = L).
+
+    Least squares does not know that the plant is stable: on short, noisy or poorly excited
+    records it can return a model whose state matrix :math:`A = A_0 + KHC` has a spectral
+    radius :math:`\rho(A) \ge 1`, which the state-space model of eqs. (9)-(10) then runs
+    into overflow. The fit therefore checks :math:`\rho(A)` against ``max_radius``
+    (``stability``): ``"warn"`` issues an :class:`UnstableModelWarning` naming it,
+    ``"raise"`` raises :class:`~ssme_detect.core.errors.DataError`, ``"constrain"`` raises
+    the Tikhonov ridge to the smallest value (bisection in :math:`\log` ridge, to 1 %) for
+    which :math:`\rho(A) < ` ``max_radius``: as the ridge grows the coefficients shrink to
+    zero and :math:`A \to A_0`, which is nilpotent (:math:`\rho = 0`), so a stable model
+    always exists. ``"ignore"`` skips the check.
 
     Parameters
     ----------
@@ -222,20 +270,45 @@ def fit_alpha(
         Sample interval [s] stored in the model.
     y0, u0
         Operating point, subtracted before the regression and stored in the model.
+    ridge
+        Relative Tikhonov ridge (:func:`_solve`); 0 is plain least squares.
+    stability
+        ``"warn"`` (default), ``"raise"``, ``"constrain"`` or ``"ignore"`` (above).
+    max_radius
+        The largest spectral radius accepted, in (0, 1]; below 1 asks for a margin.
 
     Returns
     -------
     AlphaFit
+        With ``spectral_radius`` and the ``ridge`` actually used.
 
     Raises
     ------
     DataError
         NaN or inf, mismatched or wrong shapes, fewer rows than regressors
-        (:math:`R(N - \mu) \le` the largest regression's column count), or rank-deficient
-        regressors (the input does not excite the system).
+        (:math:`R(N - \mu) \le` the largest regression's column count), rank-deficient
+        regressors (the input does not excite the system), or an unstable model with
+        ``stability="raise"``.
     ConfigError
-        Bad indices (e.g. a zero), or ``len(indices)`` different from ``p``.
+        Bad indices (e.g. a zero), ``len(indices)`` different from ``p``, a negative ridge,
+        an unknown ``stability`` or ``max_radius`` outside (0, 1].
     """
+    if stability not in STABILITY_CHOICES:
+        raise ConfigError(
+            f"stability must be one of {', '.join(STABILITY_CHOICES)}; got {describe(stability)}"
+        )
+    if (
+        isinstance(ridge, bool)
+        or not isinstance(ridge, (int, float))
+        or not (0.0 <= ridge < math.inf)
+    ):
+        raise ConfigError(f"ridge must be a finite number >= 0; got {describe(ridge)}")
+    if (
+        isinstance(max_radius, bool)
+        or not isinstance(max_radius, (int, float))
+        or not (0.0 < max_radius <= 1.0)
+    ):
+        raise ConfigError(f"max_radius must be a number in (0, 1]; got {describe(max_radius)}")
     du, dy, y0a, u0a = _prepare(u, y, y0, u0)
     st = _structure(indices, du.shape[2])
     if st.p != dy.shape[2]:
@@ -245,10 +318,7 @@ def fit_alpha(
         )
     n_rec, n_samples = du.shape[:2]
     rows = n_rec * (n_samples - st.mu)
-    widths = [
-        int(st.h_mask[i].sum() + sum(min(mu_i, mj) for mj in st.indices)) + mu_i * st.m
-        for i, mu_i in enumerate(st.indices)
-    ]
+    widths = regression_widths(st)
     if rows <= max(widths):
         need = st.mu + max(widths) // n_rec + 1
         raise DataError(
@@ -256,170 +326,103 @@ def fit_alpha(
             f"{st.indices} need at least {need} (mu = {st.mu} start-up samples, then more "
             f"rows than the {max(widths)} regressors of the largest output regression)"
         )
-    h = np.eye(st.p)
-    l_mat = np.zeros((st.n, st.p))
-    b = np.zeros((st.n, st.m))
-    ranks, conds, stds = [], [], []
+    regs = []
     for i in range(st.p):
         target, x, meaning = _regressors(st, i, du, dy)
-        coef, rank, cond, rss = _solve(x, target, ridge)
-        ranks.append(rank)
-        conds.append(cond)
-        if rank < x.shape[1]:
+        reg = _Regression.factorise(x, target, meaning)
+        if reg.rank < x.shape[1]:
             raise DataError(
-                f"u: the regressors of output {i} are rank-deficient (rank {rank} of "
+                f"u: the regressors of output {i} are rank-deficient (rank {reg.rank} of "
                 f"{x.shape[1]}): the input does not excite the system enough for indices "
                 f"{st.indices}; use a richer input (PRBS, multisine) or smaller indices"
             )
-        stds.append(math.sqrt(rss / (rows - x.shape[1])))
-        for c, (kind, r, col) in zip(coef, meaning, strict=True):
-            if kind == "h":
-                h[i, col] = -c
-            elif kind == "l":
-                l_mat[r, col] = c
-            else:
-                b[r, col] = c
-    k = scipy.linalg.solve_triangular(h.T, l_mat.T, lower=False, unit_diagonal=True).T
-    scale = max(1.0, float(np.max(np.abs(k))))
-    if np.any(np.abs(k[~st.k_mask]) > 1e-12 * scale):  # pragma: no cover - algebraic identity
-        raise RuntimeError("K = L H^-1 broke the zero pattern of eq. (3); this is a bug")
-    k[~st.k_mask] = 0.0
-    model = AlphaModel(st, k, h, b, dt=dt, y0=y0a, u0=u0a)
+        regs.append(reg)
+
+    def assemble(lam: float) -> tuple[AlphaModel, list[float]]:
+        h = np.eye(st.p)
+        l_mat = np.zeros((st.n, st.p))
+        b = np.zeros((st.n, st.m))
+        rss = []
+        for i, reg in enumerate(regs):
+            coef, r = reg.solve(lam)
+            rss.append(r)
+            for c, (kind, r_, col) in zip(coef, reg.meaning, strict=True):
+                if kind == "h":
+                    h[i, col] = -c
+                elif kind == "l":
+                    l_mat[r_, col] = c
+                else:
+                    b[r_, col] = c
+        k = scipy.linalg.solve_triangular(h.T, l_mat.T, lower=False, unit_diagonal=True).T
+        scale = max(1.0, float(np.max(np.abs(k))))
+        if np.any(np.abs(k[~st.k_mask]) > 1e-12 * scale):  # pragma: no cover - algebraic identity
+            raise RuntimeError("K = L H^-1 broke the zero pattern of eq. (3); this is a bug")
+        k[~st.k_mask] = 0.0
+        return AlphaModel(st, k, h, b, dt=dt, y0=y0a, u0=u0a), rss
+
+    used = float(ridge)
+    model, rss = assemble(used)
+    radius = spectral_radius(model)
+    if radius >= max_radius and stability != "ignore":
+        what = (
+            f"the fitted model is unstable for indices {st.indices}: spectral radius "
+            f"{radius:.4g} of A = A0 + KHC (at most {max_radius:g} accepted), so its "
+            "free-running prediction (StateSpaceModel) grows without bound"
+        )
+        if stability == "raise":
+            raise DataError(
+                f"u, y: {what}; use stability='constrain', more data or smaller indices"
+            )
+        if stability == "warn":
+            warnings.warn(
+                f"{what}; fit_alpha(..., stability='constrain') finds the smallest ridge that "
+                "makes it stable",
+                UnstableModelWarning,
+                stacklevel=2,
+            )
+        else:
+            used, model, rss, radius = _constrain(assemble, used, max_radius)
+    stds = [math.sqrt(r / (rows - w)) for r, w in zip(rss, widths, strict=True)]
     return AlphaFit(
         model=model,
-        rank=tuple(ranks),
-        n_regressors=tuple(widths),
+        rank=tuple(reg.rank for reg in regs),
+        n_regressors=widths,
         residual_std=np.array(stds),
         n_samples_used=rows,
-        condition=tuple(conds),
+        condition=tuple(reg.cond for reg in regs),
+        spectral_radius=radius,
+        ridge=used,
     )
 
 
-# -- order selection -----------------------------------------------------------------------
-def _prediction_error(model: AlphaModel, du: np.ndarray, dy: np.ndarray, start: int) -> np.ndarray:
-    """One-step prediction errors :math:`y - C x_f` from ``start`` on, rows stacked."""
-    xf = model.deadbeat_states(du, dy)
-    e = dy - xf @ model.c.T
-    return e[:, start:].reshape(-1, model.p)
-
-
-def _candidates(p: int, max_index: int, n_total: int, m: int) -> list[tuple[int, ...]]:
-    out = []
-    for tup in itertools.product(range(1, max_index + 1), repeat=p):
-        if AlphaStructure(tup, m).n_params < n_total / 10:
-            out.append(tup)
-    return out
-
-
-def select_indices(
-    u: np.ndarray,
-    y: np.ndarray,
-    *,
-    max_index: int = 3,
-    criterion: str = "bic",
-    dt: float = 1.0,
-    y0: np.ndarray | None = None,
-    u0: np.ndarray | None = None,
-    candidates: Iterable[Sequence[int]] | None = None,
-) -> IndexSelection:
-    r"""Choose observability indices by an information criterion or a hold-out test.
-
-    ``"bic"``: fit every candidate on all the data and take its one-step prediction errors
-    :math:`e(n) = y(n) - C x_f(n)` (eqs. 7-8) on the samples common to all candidates
-    (:math:`n \ge` the largest :math:`\mu`, :math:`N_c` rows in all). Their images
-    :math:`r = H e` are the residuals of the per-output regressions, and the score is the
-    Gaussian BIC of these equation errors taken as independent,
-
-    .. math::
-
-        \mathrm{BIC} = N_c \sum_{i=1}^p \log \hat\sigma_i^2 + k \log N_c,
-        \qquad \hat\sigma_i^2 = \frac{1}{N_c} \sum_n r_i(n)^2,
-
-    with :math:`k` = ``n_params``. (By Hadamard's inequality the sum is
-    :math:`\ge \log\det\hat\Sigma_e`, with equality when the :math:`r_i` are
-    uncorrelated; the log-determinant itself is avoided because an under-fitted structure
-    can leave exactly collinear errors and :math:`\log\det = -\infty`.) Each
-    :math:`\hat\sigma_i^2` is floored at :math:`10^{-24}` times the variance of
-    :math:`y_i`, so that noise-free data give finite scores.
-
-    ``"holdout"``: fit on the first 70 % of every record and score the mean over outputs of
-    the one-step NRMSE (RMS error over the standard deviation of the output) on the rest.
-
-    Parameters
-    ----------
-    u, y
-        As :func:`fit_alpha`.
-    max_index
-        Largest index of the default candidates: every tuple with entries
-        ``1..max_index`` with ``n_params`` under a tenth of the number of samples.
-    criterion
-        ``"bic"`` or ``"holdout"``.
-    dt, y0, u0
-        As :func:`fit_alpha`.
-    candidates
-        Index tuples to compare instead of the default set.
-
-    Returns
-    -------
-    IndexSelection
-    """
-    if criterion not in ("bic", "holdout"):
-        raise ConfigError(f"criterion must be 'bic' or 'holdout'; got {describe(criterion)}")
-    du, dy, _, _ = _prepare(u, y, y0, u0)
-    n_rec, n_samples, p = dy.shape
-    m = du.shape[2]
-    if isinstance(max_index, bool) or not isinstance(max_index, int) or max_index < 1:
-        raise ConfigError(f"max_index must be an integer >= 1; got {describe(max_index)}")
-    if candidates is None:
-        cands = _candidates(p, max_index, n_rec * n_samples, m)
-    else:
-        cands = [_structure(c, m).indices for c in candidates]
-        bad = [c for c in cands if len(c) != p]
-        if bad:
-            raise ConfigError(f"candidates must have {p} indices each (one per output); got {bad}")
-    if not cands:
-        raise ConfigError(
-            "candidates is empty: no index tuple has n_params under a tenth of the "
-            f"{n_rec * n_samples} samples; give candidates or more data"
-        )
-    cands = sorted(set(cands), key=lambda c: (AlphaStructure(c, m).n_params, c))
-    start = max(max(c) for c in cands)
-    n_fit = int(HOLDOUT_FRACTION * n_samples)
-    scores: dict[tuple[int, ...], float] = {}
-    rejected: dict[tuple[int, ...], str] = {}
-    for cand in cands:
-        try:
-            if criterion == "bic":
-                model = fit_alpha(du, dy, cand, dt=dt).model
-                e = _prediction_error(model, du, dy, start)
-                r = e @ model.h.T
-                var_y = np.var(dy[:, start:].reshape(-1, p), axis=0)
-                sig2 = np.maximum(np.mean(r * r, axis=0), _VAR_FLOOR * var_y)
-                log_var = float(np.sum(np.log(np.maximum(sig2, np.finfo(float).tiny))))
-                k = AlphaStructure(cand, m).n_params
-                scores[cand] = float(e.shape[0] * log_var + k * math.log(e.shape[0]))
-            else:
-                model = fit_alpha(du[:, :n_fit], dy[:, :n_fit], cand, dt=dt).model
-                e = _prediction_error(model, du, dy, max(n_fit, start))
-                ref = dy[:, max(n_fit, start) :].reshape(-1, p)
-                rms = np.sqrt(np.mean(e * e, axis=0))
-                scores[cand] = float(np.mean(rms / np.maximum(np.std(ref, axis=0), 1e-300)))
-        except DataError as exc:
-            scores[cand] = math.inf
-            rejected[cand] = str(exc)
-    best = min(cands, key=lambda c: scores[c])
-    if math.isinf(scores[best]):
-        raise DataError(
-            f"no candidate index tuple could be fitted to u and y; first failure: "
-            f"{next(iter(rejected.values()))}"
-        )
-    return IndexSelection(
-        best=best,
-        scores=MappingProxyType(scores),
-        criterion=criterion,
-        rejected=MappingProxyType(rejected),
-        fit=fit_alpha(u, y, best, dt=dt, y0=y0, u0=u0),
-    )
+def _constrain(
+    assemble: Callable[[float], tuple[AlphaModel, list[float]]], ridge: float, max_radius: float
+) -> tuple[float, AlphaModel, list[float], float]:
+    """The smallest ridge above ``ridge`` (to 1 % in log) whose model has rho < max_radius."""
+    lo = max(ridge, 1e-12)
+    hi = lo
+    while True:
+        hi *= 10.0
+        model, rss = assemble(hi)
+        radius = spectral_radius(model)
+        if radius < max_radius:
+            break
+        if hi > _MAX_CONSTRAIN_RIDGE:  # pragma: no cover - A -> A0 (nilpotent) as ridge grows
+            raise DataError(
+                f"u, y: no ridge up to {_MAX_CONSTRAIN_RIDGE:g} makes the model stable "
+                f"(spectral radius {radius:.4g}); use smaller indices"
+            )
+        lo = hi
+    best = (hi, model, rss, radius)
+    while hi / lo > 1.01:
+        mid = math.sqrt(lo * hi)
+        model, rss = assemble(mid)
+        radius = spectral_radius(model)
+        if radius < max_radius:
+            hi, best = mid, (mid, model, rss, radius)
+        else:
+            lo = mid
+    return best
 
 
 # -- identifiability ---------------------------------------------------------------------
@@ -515,3 +518,12 @@ def identifiability_rank(
     norms[norms == 0.0] = 1.0
     s = np.linalg.svd(jac / norms, compute_uv=False)
     return int(np.sum(s > rtol * s[0]))
+
+
+def __getattr__(name: str) -> object:
+    # select_indices and IndexSelection lived here until 0.3 (now ssme_detect.ident.selection)
+    if name in ("select_indices", "IndexSelection"):
+        from ssme_detect.ident import selection
+
+        return getattr(selection, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

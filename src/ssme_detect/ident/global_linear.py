@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError, DataError
+from ssme_detect.core.errors import ConfigError, DataError
 
 __all__ = ["GlobalLinearModel", "fit_n4sid", "nrmse", "select_order_cv"]
 

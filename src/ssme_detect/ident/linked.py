@@ -18,8 +18,8 @@ does not contaminate.
 
 A :class:`LinkedModel` evaluated at one operating point is an
 :class:`~ssme_detect.ident.alpha.AlphaModel`; evaluated along a schedule it gives the
-residual generators (:mod:`ssme_detect.residuals`) their matrices at every sample.
-A saved model is one artefact file (:mod:`ssme_detect.artefact`, suffix ``.sdm``): the
+residual generators (:mod:`ssme_detect.residuals.generators`) their matrices at every sample.
+A saved model is one artefact file (:mod:`ssme_detect.core.artefact`, suffix ``.sdm``): the
 structure, names, sample interval and diagnostics as its JSON document, the coefficient
 arrays as its tensors, every byte verified on loading.
 """
@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import real_array
-from ..errors import ConfigError, DataError, describe
-from .alpha import AlphaModel, AlphaStructure
-from .fit import AlphaFit
-from .schedule import ScheduledMatrices
+from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.validate import real_array
+from ssme_detect.ident.alpha import AlphaModel, AlphaStructure
+from ssme_detect.ident.fit import AlphaFit
+from ssme_detect.residuals.schedule import ScheduledMatrices
 
 __all__ = [
     "SCHEMA",
@@ -237,7 +237,7 @@ class LinkedModel:
 
     def to_bytes(self) -> bytes:
         """The model as the bytes of an artefact (what :meth:`save` writes)."""
-        from ..artefact import encode_artefact
+        from ssme_detect.core.artefact import encode_artefact
 
         doc, arrays = self._parts()
         return encode_artefact(SCHEMA, doc, arrays)
@@ -250,7 +250,7 @@ class LinkedModel:
         Path
             The file written.
         """
-        from ..artefact import write_artefact
+        from ssme_detect.core.artefact import write_artefact
 
         doc, arrays = self._parts()
         return write_artefact(path, SCHEMA, doc, arrays)
@@ -258,7 +258,7 @@ class LinkedModel:
     @classmethod
     def from_bytes(cls, blob: bytes, *, where: str = "linked model") -> LinkedModel:
         """The model in an artefact's bytes, verified (see :func:`load`)."""
-        from ..artefact import Fields, decode_artefact
+        from ssme_detect.core.artefact import Fields, decode_artefact
 
         doc, arrays = decode_artefact(blob, SCHEMA, where=where)
         return cls._from_fields(Fields(doc, arrays, where))
@@ -276,7 +276,7 @@ class LinkedModel:
         DataError
             For a missing, damaged, foreign or malformed file.
         """
-        from ..artefact import Fields, read_artefact
+        from ssme_detect.core.artefact import Fields, read_artefact
 
         doc, arrays = read_artefact(path, SCHEMA)
         return cls._from_fields(Fields(doc, arrays, repr(str(path))))
