@@ -31,6 +31,7 @@ plugins:
             heading_level: 2
 nav:
   - Home: index.md
+  - "Tutorial: your own plant": tutorial-own-plant.md
   - The engine model: engine.md
   - Identification and residuals: identification.md
   - Detectors: detection.md
@@ -46,6 +47,7 @@ nav:
       - Engine: api/engine.md
       - Identification and residuals: api/ident.md
       - Detectors: api/detect.md
+      - Your own plant: api/workflow.md
       - Classifier: api/classify.md
       - Benchmark: api/bench.md
       - Sim-to-real gap: api/gap.md
