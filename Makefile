@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 BASE   := $(VENV)/.installed-base
 FULL   := $(VENV)/.installed-test
 
-.PHONY: demo test lint typecheck docs bench clean
+.PHONY: demo test test-fast lint typecheck docs bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,9 @@ docs: $(FULL)
 
 test: lint typecheck docs
 	$(BIN)/python -m pytest
+
+test-fast: lint typecheck
+	$(BIN)/python -m pytest -m "not slow"
 
 bench: $(FULL)
 	mkdir -p build/bench
