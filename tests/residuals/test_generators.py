@@ -104,3 +104,24 @@ def test_reset_forgets_the_matrices_of_a_replaced_model() -> None:
     first = [gen.update(u, y)[0] for _ in range(3)]
     fresh = StateSpaceModel(m2)
     np.testing.assert_allclose(first, [fresh.update(u, y)[0] for _ in range(3)])
+
+
+def test_the_schedule_keyword_and_its_old_name(linked_model) -> None:  # type: ignore[no-untyped-def]
+    """``schedule`` is the keyword; ``r`` (0.2) still works with a DeprecationWarning."""
+    from ssme_detect.residuals import StateVariableFilter
+
+    n = 50
+    sched = np.tile(linked_model.center, (n, 1))
+    pt = linked_model.scheduled(sched[0])
+    u = np.tile(pt.u0, (n, 1))
+    y = np.tile(pt.y0, (n, 1))
+    gen = StateVariableFilter(linked_model)
+    new = gen.run(u, y, schedule=sched).residual
+    with pytest.warns(DeprecationWarning, match="keyword r of run"):
+        old = gen.run(u, y, r=sched).residual
+    np.testing.assert_array_equal(new, old)
+    np.testing.assert_allclose(new, 0.0, atol=1e-9)  # at the trim point the residual is zero
+    with pytest.raises(ConfigError, match="give schedule or its old name r, not both"):
+        gen.run(u, y, sched, r=sched)
+    with pytest.raises(DataError, match="schedule \\(the scheduling variables"):
+        gen.run(u, y)

@@ -2,7 +2,8 @@
 
 :func:`code_fingerprint` hashes the source of a module of the package and of every module
 of the package it imports, directly or not (each ``import`` statement anywhere in the file,
-function-level ones included, and the ``__init__`` of every package on the way), together
+function-level ones included, but not those under ``if TYPE_CHECKING:``, which never run;
+and the ``__init__`` of every package on the way), together
 with the package's data files (those in its ``data/`` folders). A cached or shipped result
 made by other code (an edited engine, identification or classifier, a changed thermo table)
 therefore has another key and is never returned; code the result does not depend on (the
@@ -41,12 +42,33 @@ def _file_of(module: str) -> Path | None:
     return None
 
 
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _runtime_nodes(tree: ast.AST) -> list[ast.AST]:
+    """Every node of ``tree`` but those under ``if TYPE_CHECKING:``: imports for type
+    checkers only never run, so the code behind a result does not include them."""
+    out: list[ast.AST] = []
+    todo: list[ast.AST] = [tree]
+    while todo:
+        node = todo.pop()
+        out.append(node)
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            todo.extend(node.orelse)
+            continue
+        todo.extend(ast.iter_child_nodes(node))
+    return out
+
+
 def _imports(module: str, path: Path) -> set[str]:
     tree = ast.parse(path.read_bytes(), filename=str(path))
     is_pkg = path.name == "__init__.py"
     here = module.split(".") if is_pkg else module.split(".")[:-1]
     out: set[str] = set()
-    for node in ast.walk(tree):
+    for node in _runtime_nodes(tree):
         if isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):

@@ -1,7 +1,10 @@
 """The ``Plant`` protocol: any process that maps input histories to output histories.
 
-Identification, the benchmark and the sim-to-real gap tool take a :class:`Plant`, so
-they serve other engines and processes as well as the SSME model. A plant has named
+Identification takes a :class:`Plant` (:func:`ssme_detect.workflow.identify_plant` runs its
+experiments on it; :func:`~ssme_detect.workflow.identify_records` takes records of any plant
+instead); the SSME engine is one (:class:`~ssme_detect.engine.plant.SSMEPlant`). The benchmark
+and the sim-to-real gap tool are still built around the SSME's campaign and simulators. A
+plant has named
 inputs and outputs with units, a sample interval, and a ``simulate`` method that maps
 an input array to an output array, time-first:
 

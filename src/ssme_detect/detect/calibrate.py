@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -46,6 +46,7 @@ from ssme_detect.detect.base import SequentialDetector
 
 __all__ = [
     "PER",
+    "FalseAlarmRate",
     "RateCalibration",
     "allowed_alarms",
     "calibrate_rate",
@@ -228,6 +229,15 @@ class RateCalibration:
         return math.sqrt(max(self.n_alarms, 1)) / self.exposure
 
 
+class FalseAlarmRate(NamedTuple):
+    """A detector's false alarms on fault-free records (:func:`false_alarm_rate`); it unpacks
+    as ``rate, n_alarms, exposure`` as the tuple of 0.2 did."""
+
+    rate: float
+    n_alarms: int
+    exposure: float
+
+
 def false_alarm_rate(
     det: SequentialDetector,
     fault_free: np.ndarray,
@@ -235,7 +245,7 @@ def false_alarm_rate(
     *,
     per: str = "hour",
     samples: tuple[int, int] | None = None,
-) -> tuple[float, int, float]:
+) -> FalseAlarmRate:
     """Alarms per hour (or per sample) of ``det`` on fault-free records, the count and the
     exposure (hours or samples) over the scored samples."""
     arr = _records(fault_free)
@@ -248,7 +258,7 @@ def false_alarm_rate(
     exposure = float(valid) if per == "sample" else valid * check_positive("dt", dt) / 3600.0
     if exposure <= 0:
         raise DataError("fault_free: no valid sample in the scored range")
-    return n / exposure, n, exposure
+    return FalseAlarmRate(n / exposure, n, exposure)
 
 
 def calibrate_rate(

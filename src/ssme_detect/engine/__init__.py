@@ -7,10 +7,16 @@ actuators, a 50 Hz Pc/MR controller, faults and a sensor layer. See docs/engine.
 """
 
 from ssme_detect.engine.analysis import Linearization, StepResponse, linearize, step_response
+from ssme_detect.engine.channels import (
+    COMMAND_INPUTS,
+    PAPER_OUTPUTS,
+    SAMPLE_INTERVAL_S,
+    SCHEDULE_NAMES,
+)
 from ssme_detect.engine.faults import FAULT_MODES, Fault, FaultMode, parse_fault, parse_faults
 from ssme_detect.engine.model import EngineModel, default_engine
 from ssme_detect.engine.parameters import EngineParameters, calibrate, parameter_table
-from ssme_detect.engine.plant import PAPER_OUTPUTS, SSMEPlant
+from ssme_detect.engine.plant import SSMEPlant
 from ssme_detect.engine.profiles import (
     CommandHistory,
     RequestProfile,
@@ -33,11 +39,14 @@ from ssme_detect.engine.trim import MR_RANGE, POWER_RANGE, TrimPoint, steady_sta
 
 __all__ = [
     "COLUMNS",
+    "COMMAND_INPUTS",
     "DEFAULT_NOISE",
     "FAULT_MODES",
     "MR_RANGE",
     "PAPER_OUTPUTS",
     "POWER_RANGE",
+    "SAMPLE_INTERVAL_S",
+    "SCHEDULE_NAMES",
     "CommandHistory",
     "ControllerSettings",
     "EngineModel",

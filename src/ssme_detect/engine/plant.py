@@ -13,6 +13,7 @@ import numpy as np
 
 from ssme_detect.core.errors import ConfigError, DataError, describe
 from ssme_detect.core.validate import check_positive
+from ssme_detect.engine.channels import COMMAND_INPUTS, PAPER_OUTPUTS, SAMPLE_INTERVAL_S
 from ssme_detect.engine.faults import Fault, parse_faults
 from ssme_detect.engine.model import EngineModel
 from ssme_detect.engine.profiles import CommandHistory
@@ -20,8 +21,6 @@ from ssme_detect.engine.sensors import SensorModel
 from ssme_detect.engine.simulate import COLUMNS, UNITS, IntegratorSettings, Scenario, simulate_batch
 
 __all__ = ["PAPER_OUTPUTS", "SSMEPlant"]
-
-PAPER_OUTPUTS = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,7 +42,7 @@ class SSMEPlant:
     """
 
     model: EngineModel = field(default_factory=EngineModel)
-    dt: float = 0.04
+    dt: float = SAMPLE_INTERVAL_S
     outputs: tuple[str, ...] = PAPER_OUTPUTS
     sensors: SensorModel = field(default_factory=SensorModel.none)
     faults: tuple[Fault, ...] = ()
@@ -61,7 +60,7 @@ class SSMEPlant:
     @property
     def input_names(self) -> tuple[str, ...]:
         """``("opov_cmd_deg", "fpov_cmd_deg")``."""
-        return ("opov_cmd_deg", "fpov_cmd_deg")
+        return COMMAND_INPUTS
 
     @property
     def input_units(self) -> tuple[str, ...]:

@@ -37,6 +37,7 @@ from ssme_detect.core.validate import (
     check_seed,
 )
 from ssme_detect.engine import layout as L
+from ssme_detect.engine.channels import SAMPLE_INTERVAL_S
 from ssme_detect.engine.faults import Fault, bind_time, fault_vector, parse_faults
 from ssme_detect.engine.integrate import N_CTRL_HEAD, STATUS_NETWORK, feedforward, integrate_batch
 from ssme_detect.engine.model import EngineModel, default_engine
@@ -378,7 +379,7 @@ def check_run_size(
     power: float | None = None,
     mr: float | None = None,
     duration: float | None = None,
-    dt: float = 0.04,
+    dt: float = SAMPLE_INTERVAL_S,
     faults: Sequence[Fault] = (),
     names: dict[str, str] | None = None,
     labels: Sequence[str] | None = None,
@@ -416,7 +417,7 @@ def simulate_batch(
     scenarios: Sequence[Scenario],
     *,
     duration: float | None = None,
-    dt: float = 0.04,
+    dt: float = SAMPLE_INTERVAL_S,
     noise: str | SensorModel | None = "default",
     model: EngineModel | None = None,
     controller: ControllerSettings | None = None,
@@ -538,7 +539,7 @@ def simulate(
     power: float | None = None,
     mr: float | None = None,
     duration: float | None = None,
-    dt: float = 0.04,
+    dt: float = SAMPLE_INTERVAL_S,
     noise: str | SensorModel | None = "default",
     seed: int | None = 0,
     model: EngineModel | None = None,

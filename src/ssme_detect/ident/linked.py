@@ -342,9 +342,9 @@ def link_point_models(
     points: Sequence[OperatingPoint],
     fits: Sequence[AlphaFit],
     *,
-    schedule_names: tuple[str, ...] = ("power_pct", "mr"),
-    input_names: tuple[str, ...] = ("opov_cmd_deg", "fpov_cmd_deg"),
-    output_names: tuple[str, ...] = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm"),
+    schedule_names: tuple[str, ...] | None = None,
+    input_names: tuple[str, ...] | None = None,
+    output_names: tuple[str, ...] | None = None,
     max_degree: int = 3,
     basis: str = "total",
 ) -> LinkedModel:
@@ -355,6 +355,9 @@ def link_point_models(
     points, fits
         The operating points and the point models identified there (same order); all
         fits must share one structure.
+    schedule_names, input_names, output_names
+        Names of the scheduling variables, inputs and outputs; ``s0, s1``, ``u0, u1, ...``
+        and ``y0, y1, ...`` when not given (the SSME study names its own).
     max_degree
         Highest degree of the candidate monomials.
     basis
@@ -372,6 +375,12 @@ def link_point_models(
     if any(f.model.structure != st for f in fits):
         raise ConfigError("all point models must share one alpha-canonical structure")
     r = np.array([pt.schedule for pt in points], dtype=np.float64)
+    if schedule_names is None:
+        schedule_names = tuple(f"s{i}" for i in range(r.shape[1]))
+    if input_names is None:
+        input_names = tuple(f"u{i}" for i in range(st.m))
+    if output_names is None:
+        output_names = tuple(f"y{i}" for i in range(st.p))
     if r.shape[1] != len(schedule_names):
         raise ConfigError(
             f"operating points have {r.shape[1]} schedule values but schedule_names has "

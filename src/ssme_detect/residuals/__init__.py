@@ -7,6 +7,8 @@
   :math:`\\delta y_1`) and :class:`StateSpaceModel` (eqs. 9-10, residual :math:`\\delta y_2`),
   batch and streaming.
 - :mod:`~ssme_detect.residuals.kernels`: their compiled step, shared by batch and streaming.
+- :mod:`~ssme_detect.residuals.pca`: :class:`PCAResidual`, the process-monitoring residuals
+  of a plant without a model (whitened PCA scores and residual-subspace coordinates).
 """
 
 from ssme_detect.residuals.generators import (
@@ -16,9 +18,11 @@ from ssme_detect.residuals.generators import (
     StateSpaceModel,
     StateVariableFilter,
 )
+from ssme_detect.residuals.pca import PCAResidual
 from ssme_detect.residuals.schedule import ScheduledMatrices
 
 __all__ = [
+    "PCAResidual",
     "ResidualGenerator",
     "ResidualResult",
     "ScheduledMatrices",

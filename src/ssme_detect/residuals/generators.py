@@ -17,7 +17,8 @@ input (the *command*; for the SSME the valve commands) alone. The residuals are 
 
 Deviations are taken about the operating point: :math:`\delta y = y - y_0(r)`,
 :math:`\delta u = u - u_0(r)`. For a linked (quasilinear) model the matrices and the
-operating point are those of the schedule :math:`r(n)` (the requested Pc and MR) in
+operating point are those of the schedule :math:`r(n)` (the scheduling variables; for the
+SSME the requested Pc and MR) in
 force over the step from :math:`n` to :math:`n+1`:
 
 .. math::
@@ -144,23 +145,30 @@ class ResidualGenerator:
         if self.model.needs_schedule:
             if r is None:
                 raise DataError(
-                    "r (the schedule: the scheduling variables of each sample) is required "
+                    "schedule (the scheduling variables of each sample) is required "
                     "for a linked model; got None"
                 )
             r = np.asarray(r, dtype=np.float64)
             shared = r.ndim == 3 and r.shape[0] == 1 and r.shape[1] == u.shape[1]
             if r.shape[:2] != u.shape[:2] and not shared:
                 raise DataError(
-                    f"r must have shape {(*u.shape[:2], 'n_schedule')} to match u (or a "
+                    f"schedule must have shape {(*u.shape[:2], 'n_schedule')} to match u (or a "
                     f"leading 1: one schedule for every run); got {describe(r)}"
                 )
-        for name, a in (("u", u), ("y", y), ("r", r)):
+        for name, a in (("u", u), ("y", y), ("schedule", r)):
             if a is not None and not np.all(np.isfinite(a)):
                 raise DataError(f"{name} must be finite (no NaN or inf)")
         return u, y, r, single
 
     # -- batch ----------------------------------------------------------------------
-    def run(self, u: np.ndarray, y: np.ndarray, r: np.ndarray | None = None) -> ResidualResult:
+    def run(
+        self,
+        u: np.ndarray,
+        y: np.ndarray,
+        schedule: np.ndarray | None = None,
+        *,
+        r: np.ndarray | None = None,
+    ) -> ResidualResult:
         """Predictions, residuals and states for whole records.
 
         Parameters
@@ -170,12 +178,14 @@ class ResidualGenerator:
             ``(n_runs, n_samples, m)``.
         y
             Measured outputs, same leading shape with ``p`` channels.
+        schedule
+            Scheduling variables per sample (linked models), same leading shape; ``(1,
+            n_samples, n_schedule)`` shares one schedule among all runs (its matrices are
+            then evaluated once).
         r
-            Schedule per sample (linked models), same leading shape; ``(1, n_samples,
-            n_schedule)`` shares one schedule among all runs (its matrices are then
-            evaluated once).
+            The name of ``schedule`` before 0.3 (it goes in 0.4).
         """
-        u, y, r, single = self._check(u, y, r)
+        u, y, r, single = self._check(u, y, _schedule_arg(schedule, r))
         n_runs, n_samples = u.shape[:2]
         n = self.model.n_states
         pred = np.empty_like(y)
@@ -228,7 +238,7 @@ class ResidualGenerator:
         else:
             if r is None:
                 raise DataError(
-                    "r (the schedule: the scheduling variables of each sample) is required for "
+                    "schedule (the scheduling variables of each sample) is required for "
                     "a linked model; got None"
                 )
             key = id(self.model).to_bytes(8, "little") + r.tobytes()
@@ -244,13 +254,20 @@ class ResidualGenerator:
         return self._mats
 
     def update(
-        self, u: np.ndarray, y: np.ndarray, r: np.ndarray | None = None
+        self,
+        u: np.ndarray,
+        y: np.ndarray,
+        schedule: np.ndarray | None = None,
+        *,
+        r: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Process one sample; return ``(prediction, residual)`` of this sample.
 
-        ``u`` ``(m,)``, ``y`` ``(p,)`` and the schedule ``r`` ``(n_schedule,)`` for one
+        ``u`` ``(m,)``, ``y`` ``(p,)`` and the ``schedule`` ``(n_schedule,)`` for one
         stream; with a leading run axis (``(R, m)`` and so on) for several streams at once.
+        ``r`` is the name of ``schedule`` before 0.3 (it goes in 0.4).
         """
+        r = _schedule_arg(schedule, r)
         try:
             uu = np.asarray(u, dtype=np.float64)
             yy = np.asarray(y, dtype=np.float64)
@@ -273,7 +290,9 @@ class ResidualGenerator:
         if r is not None and self.model.needs_schedule:
             rr = np.asarray(r, dtype=np.float64)
             if rr.ndim != 1 or not np.all(np.isfinite(rr)):
-                raise DataError(f"r must be a finite vector for one stream; got {describe(r)}")
+                raise DataError(
+                    f"schedule must be a finite vector for one stream; got {describe(r)}"
+                )
         mats = self._matrices_at(rr)
         if self._x is None or self._y_hat is None:
             self._x = np.zeros((1, self.model.n_states))
@@ -346,6 +365,22 @@ class ResidualGenerator:
         )
         _check_diverged(pred, type(self).__name__)
         return pred[:, 0], yy[:, 0] - pred[:, 0]
+
+
+def _schedule_arg(schedule: np.ndarray | None, r: np.ndarray | None) -> np.ndarray | None:
+    """``schedule``, or the 0.2 keyword ``r`` with a DeprecationWarning (not both)."""
+    if r is None:
+        return schedule
+    if schedule is not None:
+        raise ConfigError("give schedule or its old name r, not both")
+    import warnings
+
+    warnings.warn(
+        "the keyword r of run() and update() is now schedule (r goes in 0.4)",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return r
 
 
 def _check_diverged(pred: np.ndarray, who: str) -> None:

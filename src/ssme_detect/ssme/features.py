@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ssme_detect.core.errors import DataError, describe
+from ssme_detect.engine.channels import SAMPLE_INTERVAL_S
 from ssme_detect.ssme.deficits import DeficitEstimate
 
 __all__ = ["BOUND_DEG", "FEATURE_NAMES", "window_features"]
@@ -68,7 +69,7 @@ def window_features(
     *,
     lead: int,
     tail: int = 10,
-    dt: float = 0.04,
+    dt: float = SAMPLE_INTERVAL_S,
 ) -> np.ndarray:
     """Features ``(n, len(FEATURE_NAMES))`` of ``n`` windows (module docstring).
 

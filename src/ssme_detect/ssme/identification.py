@@ -30,7 +30,12 @@ import numpy as np
 from ssme_detect.core.data import Run
 from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.engine import EngineModel, RequestProfile, SSMEPlant, paper_profile, simulate, trim
-from ssme_detect.engine.plant import PAPER_OUTPUTS
+from ssme_detect.engine.channels import (
+    COMMAND_INPUTS,
+    PAPER_OUTPUTS,
+    SAMPLE_INTERVAL_S,
+    SCHEDULE_NAMES,
+)
 from ssme_detect.ident.excitation import prbs
 from ssme_detect.ident.fit import AlphaFit, fit_alpha
 from ssme_detect.ident.global_linear import GlobalLinearModel, fit_n4sid, nrmse, select_order_cv
@@ -49,7 +54,8 @@ __all__ = [
     "validation_profile",
 ]
 
-INPUTS = ("opov_cmd_deg", "fpov_cmd_deg")
+INPUTS = COMMAND_INPUTS
+SCHEDULE = SCHEDULE_NAMES
 
 
 def validation_profile() -> RequestProfile:
@@ -91,7 +97,7 @@ class IdentificationSettings:
     amplitude_deg: float = 2.0
     min_hold: int = 1
     max_hold: int = 4
-    dt: float = 0.04
+    dt: float = SAMPLE_INTERVAL_S
     seed: int = 0
     max_degree: int = 4
     basis: str = "total"
@@ -169,7 +175,7 @@ def _profile_run(model: EngineModel, profile: RequestProfile, dt: float) -> Run:
 
 
 def command_deviation_from_trim(
-    model: EngineModel, profile: RequestProfile, dt: float = 0.04, n_points: int = 41
+    model: EngineModel, profile: RequestProfile, dt: float = SAMPLE_INTERVAL_S, n_points: int = 41
 ) -> list[float]:
     """Largest |command - trim(request)| of each valve over ``profile`` (replay run) [deg]."""
     run = _profile_run(model, profile, dt)
@@ -190,7 +196,7 @@ def evaluate_on_profile(
     profile: RequestProfile,
     model: EngineModel,
     global_model: GlobalLinearModel | None = None,
-    dt: float = 0.04,
+    dt: float = SAMPLE_INTERVAL_S,
 ) -> ProfileEvaluation:
     """Run the engine on ``profile`` (replay, noise-free) and score the models on it."""
     run = _profile_run(model, profile, dt)
@@ -342,6 +348,7 @@ def _link(
         fits,
         max_degree=s.max_degree,
         basis=s.basis,
+        schedule_names=SCHEDULE,
         input_names=INPUTS,
         output_names=PAPER_OUTPUTS,
     )

@@ -35,6 +35,7 @@ from ssme_detect.classify import TwoLevelClassifier
 from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.core.fileio import ensure_folder
 from ssme_detect.engine import parse_faults
+from ssme_detect.engine.channels import SAMPLE_INTERVAL_S
 from ssme_detect.engine.simulate import Scenario, simulate_batch
 from ssme_detect.ident.linked import LinkedModel
 from ssme_detect.ssme.engine_residuals import default_linked_model, engine_residuals
@@ -233,7 +234,7 @@ def reproduce(
                 "extrapolation": bool(si["extrapolation"]),
             }
         )
-    t = np.arange(pc_train.shape[1]) * 0.04
+    t = np.arange(pc_train.shape[1]) * SAMPLE_INTERVAL_S
     figs = [
         str(plot_paper_residuals(t, pc_train, mr_train, TRAINING, out_dir / "fig4_residuals.png"))
     ]
