@@ -15,6 +15,8 @@ from ssme_detect.bench.campaign import CampaignSettings
 from ssme_detect.cli import main
 from ssme_detect.core.errors import ConfigError
 
+pytestmark = pytest.mark.slow  # minutes of simulation: make test-fast skips it
+
 TINY = CampaignSettings(
     name="tiny",
     profiles=("paper", "steady:104"),

@@ -9,7 +9,7 @@ from scipy.stats import poisson
 from ssme_detect.bench.metrics import (
     confusion,
     detection_delays,
-    false_alarm_rate,
+    garwood_rate,
     roc,
     summarise_delays,
 )
@@ -46,24 +46,24 @@ def test_delay_summary() -> None:
 
 def test_garwood_interval_matches_its_table_and_covers() -> None:
     # 0 events: upper 95 % limit 3.689 (Garwood 1936); 1 event: 0.0253 .. 5.572
-    r0 = false_alarm_rate(0, 1.0)
+    r0 = garwood_rate(0, 1.0)
     assert r0.lo == 0.0
     assert r0.hi == pytest.approx(3.689, abs=5e-4)
-    r1 = false_alarm_rate(1, 1.0)
+    r1 = garwood_rate(1, 1.0)
     assert r1.lo == pytest.approx(0.0253, abs=5e-4)
     assert r1.hi == pytest.approx(5.572, abs=5e-4)
-    assert false_alarm_rate(4, 10.0).per_hour == pytest.approx(0.4)
+    assert garwood_rate(4, 10.0).per_hour == pytest.approx(0.4)
     # exact coverage of the exact interval, summed over the Poisson law: >= 95 %
     for mu in (0.5, 3.0, 12.0):
         k = np.arange(0, 80)
         cover = sum(
             poisson.pmf(j, mu)
             for j in k
-            if false_alarm_rate(int(j), 1.0).lo <= mu <= false_alarm_rate(int(j), 1.0).hi
+            if garwood_rate(int(j), 1.0).lo <= mu <= garwood_rate(int(j), 1.0).hi
         )
         assert cover >= 0.95
     with pytest.raises(ConfigError, match="hours must be > 0"):
-        false_alarm_rate(1, 0.0)
+        garwood_rate(1, 0.0)
 
 
 def test_roc_auc_is_one_when_separated_and_half_when_not() -> None:

@@ -203,13 +203,13 @@ def test_vuong_z_tells_a_better_fit_and_ties_equal_ones() -> None:
 
 
 def test_false_alarm_rate_meets_its_design_on_noise() -> None:
-    from ssme_detect.gap.how_much import false_alarm_rate
+    from ssme_detect.gap.how_much import alarm_share
 
     rng = np.random.default_rng(5)
     var = np.array([4.0, 0.25])
     e = rng.standard_normal((10, 2000, 2)) * np.sqrt(var)
     e[0, :10] = np.nan  # missing samples are not counted
-    rate, n = false_alarm_rate(e, var, 0.01)
+    rate, n = alarm_share(e, var, 0.01)
     assert n == 20000 - 10
     se = np.sqrt(0.01 * 0.99 / n)  # independent samples: binomial standard error
     assert abs(rate - 0.01) < 4 * se
@@ -217,12 +217,13 @@ def test_false_alarm_rate_meets_its_design_on_noise() -> None:
     # chi-square's tail beyond the design threshold
     from scipy.stats import chi2, ncx2
 
-    biased, _ = false_alarm_rate(e + np.array([2.0, 0.0]), var, 0.01)
+    biased, _ = alarm_share(e + np.array([2.0, 0.0]), var, 0.01)
     p1 = float(ncx2.sf(chi2.ppf(0.99, 2), 2, 1.0))
     assert abs(biased - p1) < 4 * np.sqrt(p1 * (1 - p1) / n)
     assert p1 > 3 * 0.01
 
 
+@pytest.mark.slow
 def test_downstream_correction_restores_the_detectors_false_alarm_rate() -> None:
     from ssme_detect.gap.downstream import downstream_study
 

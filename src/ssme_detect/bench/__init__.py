@@ -1,6 +1,12 @@
-"""The benchmark: detectors and classifiers compared on simulated faults (issue 6, in progress).
+"""The benchmark: detectors and classifiers compared on simulated faults.
 
-So far: :mod:`~ssme_detect.bench.metrics`, the metrics every comparison reports.
+:mod:`~ssme_detect.bench.campaign` (the quick and full campaigns), :mod:`~ssme_detect.bench.runs`
+and :mod:`~ssme_detect.bench.sources` (fault-free and fault runs, residual sources),
+:mod:`~ssme_detect.bench.detectors` and :mod:`~ssme_detect.bench.thresholds` (every test on every
+source, calibrated to one rate per engine-hour), :mod:`~ssme_detect.bench.oracle` (the bound),
+:mod:`~ssme_detect.bench.isolation` (the classifier), :mod:`~ssme_detect.bench.benchmark`
+(``run_benchmark``), :mod:`~ssme_detect.bench.report`; the metrics every comparison reports are
+here (:mod:`~ssme_detect.bench.metrics`).
 """
 
 from ssme_detect.bench.metrics import (
@@ -9,6 +15,7 @@ from ssme_detect.bench.metrics import (
     confusion,
     detection_delays,
     false_alarm_rate,
+    garwood_rate,
     roc,
     summarise_delays,
 )
@@ -19,6 +26,7 @@ __all__ = [
     "confusion",
     "detection_delays",
     "false_alarm_rate",
+    "garwood_rate",
     "roc",
     "summarise_delays",
 ]

@@ -32,7 +32,7 @@ import numpy as np
 from ssme_detect.bench.campaign import BenchCase, CampaignSettings
 from ssme_detect.bench.detectors import DetectorDesign, design_detectors
 from ssme_detect.bench.isolation import IsolationResult, isolation_benchmark
-from ssme_detect.bench.metrics import detection_delays, false_alarm_rate, roc, summarise_delays
+from ssme_detect.bench.metrics import detection_delays, garwood_rate, roc, summarise_delays
 from ssme_detect.bench.runs import sensor_model
 from ssme_detect.bench.sources import SourceModels, fit_kalman, residual_sources
 from ssme_detect.bench.tasks import calibrate_condition, evaluate_condition, simulate_condition
@@ -268,7 +268,7 @@ def _score(
 ) -> tuple[DetectorScore, np.ndarray, dict[str, list[float]]]:
     alarms = sum(p.alarms[name] for p in parts)
     hours = sum(p.hours for p in parts)
-    rate = false_alarm_rate(int(alarms), hours)
+    rate = garwood_rate(int(alarms), hours)
     first = np.concatenate([p.first.get(name, np.zeros(0, np.intp)) for p in parts])
     early = np.concatenate([p.early.get(name, np.zeros(0, np.intp)) for p in parts])
     scores = np.concatenate([p.scores.get(name, np.zeros(0)) for p in parts])

@@ -32,6 +32,7 @@ import numpy as np
 
 from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.core.validate import check_positive
+from ssme_detect.engine.channels import SAMPLE_INTERVAL_S
 from ssme_detect.engine.profiles import (
     RequestProfile,
     flight_profile,
@@ -195,7 +196,7 @@ class CampaignSettings:
     other_modes: tuple[str, ...] = OTHER_MODES
     replicates: int = 1
     duration_s: float = 16.0
-    dt: float = 0.04
+    dt: float = SAMPLE_INTERVAL_S
     onset_range_s: tuple[float, float] = (2.0, 6.0)
     horizon_s: float = 8.0
     burn_in_s: float = 0.4

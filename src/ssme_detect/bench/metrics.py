@@ -40,6 +40,7 @@ __all__ = [
     "confusion",
     "detection_delays",
     "false_alarm_rate",
+    "garwood_rate",
     "roc",
     "summarise_delays",
 ]
@@ -121,7 +122,7 @@ class RateEstimate:
     hours: float
 
 
-def false_alarm_rate(count: int, hours: float, *, level: float = 0.95) -> RateEstimate:
+def garwood_rate(count: int, hours: float, *, level: float = 0.95) -> RateEstimate:
     """False alarms per hour from ``count`` alarms in ``hours``, Garwood interval."""
     if not isinstance(count, int | np.integer) or count < 0:
         raise ConfigError(f"count must be an integer >= 0; got {describe(count)}")
@@ -134,6 +135,19 @@ def false_alarm_rate(count: int, hours: float, *, level: float = 0.95) -> RateEs
     lo = 0.0 if k == 0 else 0.5 * float(chi2.ppf(beta / 2, 2 * k))
     hi = 0.5 * float(chi2.ppf(1 - beta / 2, 2 * k + 2))
     return RateEstimate(k / hours, lo / hours, hi / hours, k, float(hours))
+
+
+def false_alarm_rate(count: int, hours: float, *, level: float = 0.95) -> RateEstimate:
+    """Deprecated name of :func:`garwood_rate` (0.2; it goes in 0.4): one name, one meaning,
+    and :func:`ssme_detect.detect.calibrate.false_alarm_rate` is a detector's rate."""
+    import warnings
+
+    warnings.warn(
+        "ssme_detect.bench.metrics.false_alarm_rate is now garwood_rate",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return garwood_rate(count, hours, level=level)
 
 
 def roc(

@@ -10,6 +10,7 @@ import typer
 from ssme_detect.cli._app import app
 from ssme_detect.cli._common import SEED_MAX, JsonOpt, QuietOpt, choice, console, emit, session
 from ssme_detect.core.errors import ConfigError, FaultSpecError
+from ssme_detect.engine.channels import SAMPLE_INTERVAL_S
 from ssme_detect.engine.trim import MR_RANGE, POWER_RANGE
 
 PowerOpt = Annotated[
@@ -95,7 +96,7 @@ def simulate(
         typer.Option(help="MR for --profile steady.", min=MR_RANGE[0], max=MR_RANGE[1]),
     ] = None,
     duration: Annotated[float | None, typer.Option(help="Run length [s].")] = None,
-    dt: Annotated[float, typer.Option(help="Sample interval [s].")] = 0.04,
+    dt: Annotated[float, typer.Option(help="Sample interval [s].")] = SAMPLE_INTERVAL_S,
     inputs: Annotated[
         Path | None, typer.Option(help="CSV of t_s, opov_cmd_deg, fpov_cmd_deg to replay.")
     ] = None,

@@ -10,6 +10,7 @@ import typer
 from ssme_detect.cli._app import app
 from ssme_detect.cli._common import SEED_MAX, JsonOpt, QuietOpt, emit, jobs_of, pairs, session
 from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.engine.channels import SAMPLE_INTERVAL_S
 
 
 @app.command()
@@ -34,7 +35,7 @@ def gap(
     time_unit: Annotated[
         str, typer.Option(help="Unit of the files' t_s column: s, ms, us or min.")
     ] = "s",
-    dt: Annotated[float, typer.Option(help="The model's sample interval [s].")] = 0.04,
+    dt: Annotated[float, typer.Option(help="The model's sample interval [s].")] = SAMPLE_INTERVAL_S,
     region: Annotated[str | None, typer.Option(help="Output whose bins define regions.")] = None,
     max_leftover: Annotated[
         float,

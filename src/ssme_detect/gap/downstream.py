@@ -34,12 +34,13 @@ from typing import Any
 import numpy as np
 
 from ssme_detect.core.validate import check_seed
+from ssme_detect.engine.channels import COMMAND_INPUTS
 from ssme_detect.engine.sensors import DEFAULT_NOISE
 from ssme_detect.gap.hidden import HiddenEffect, hidden_outputs
 
 __all__ = ["DEFAULT_STUDY", "downstream_study"]
 
-INPUTS = ("opov_cmd_deg", "fpov_cmd_deg")
+INPUTS = COMMAND_INPUTS
 OUTPUTS = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")
 #: The hidden effects of the study in docs/gap.md: a sensor, an actuator and a process one.
 DEFAULT_STUDY: tuple[HiddenEffect, ...] = (

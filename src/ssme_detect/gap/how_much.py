@@ -29,10 +29,10 @@ import numpy as np
 from ssme_detect.gap.attribution import Attribution, Simulator, ljung_box_p
 from ssme_detect.gap.where import channel_nrmse
 
-__all__ = ["false_alarm_rate", "how_much"]
+__all__ = ["alarm_share", "false_alarm_rate", "how_much"]
 
 
-def false_alarm_rate(e: np.ndarray, var: np.ndarray, alpha: float) -> tuple[float, int]:
+def alarm_share(e: np.ndarray, var: np.ndarray, alpha: float) -> tuple[float, int]:
     """Alarms per valid sample of the :math:`\\chi^2` test on residuals ``e`` ``(R, N, p)``
     designed for covariance ``diag(var)`` at ``alpha``, and the number of valid samples
     (those with every channel finite)."""
@@ -45,6 +45,19 @@ def false_alarm_rate(e: np.ndarray, var: np.ndarray, alpha: float) -> tuple[floa
     det = NPThreshold(np.diag(var), alpha, mode="chi2")
     res = det.run(flat[ok][None])
     return float(res.n_alarms[0] / ok.sum()), int(ok.sum())
+
+
+def false_alarm_rate(e: np.ndarray, var: np.ndarray, alpha: float) -> tuple[float, int]:
+    """Deprecated name of :func:`alarm_share` (0.2; it goes in 0.4): one name, one meaning,
+    and :func:`ssme_detect.detect.calibrate.false_alarm_rate` is a detector's rate."""
+    import warnings
+
+    warnings.warn(
+        "ssme_detect.gap.how_much.false_alarm_rate is now alarm_share",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return alarm_share(e, var, alpha)
 
 
 def how_much(
@@ -91,8 +104,8 @@ def how_much(
         var1 = var0.copy()
         if att.verdict == "noise" and answer is not None and att.verdict_channel in chans:
             var1[chans.index(att.verdict_channel)] += answer[0]["params"]["sigma"] ** 2
-        before, n = false_alarm_rate(real - y_sim, var0, alpha)
-        fixed, _ = false_alarm_rate(real - after, var1, alpha)
+        before, n = alarm_share(real - y_sim, var0, alpha)
+        fixed, _ = alarm_share(real - after, var1, alpha)
         per_hour = 3600.0 / dt
         out["detector"] = {
             "test": "Neyman-Pearson chi-square, per sample",

@@ -54,6 +54,7 @@ import numpy as np
 
 from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.core.validate import check_seed
+from ssme_detect.engine.channels import COMMAND_INPUTS, SAMPLE_INTERVAL_S
 from ssme_detect.gap.effects import EFFECTS
 from ssme_detect.gap.hidden import HiddenEffect, equivalent, hidden_outputs
 
@@ -68,7 +69,7 @@ __all__ = [
     "score",
 ]
 
-INPUTS = ("opov_cmd_deg", "fpov_cmd_deg")
+INPUTS = COMMAND_INPUTS
 OUTPUTS = ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")
 #: The drawn SNR is log-uniform on this range (fixed before tuning).
 SNR_RANGE = (0.25, 25.0)
@@ -101,7 +102,7 @@ class TrialSettings:
 
     n_runs: int = 6
     duration_s: float = 8.0
-    dt: float = 0.04
+    dt: float = SAMPLE_INTERVAL_S
     n_grid: int = 11
     heldout_every: int = 3
 
