@@ -21,7 +21,12 @@ from ssme_detect.workflow.detection import (
     detect_records,
     load_plant_detector,
 )
-from ssme_detect.workflow.model import PlantModel, identify_records, load_plant_model
+from ssme_detect.workflow.model import (
+    PlantModel,
+    identify_plant,
+    identify_records,
+    load_plant_model,
+)
 from ssme_detect.workflow.records import Records, read_records
 
 __all__ = [
@@ -32,6 +37,7 @@ __all__ = [
     "Records",
     "calibrate_records",
     "detect_records",
+    "identify_plant",
     "identify_records",
     "load_plant_detector",
     "load_plant_model",

@@ -6,11 +6,14 @@ chosen by :func:`~ssme_detect.ident.selection.select_indices` unless given, the 
 stable (``stability="constrain"``, the smallest ridge with :math:`\rho(A) < 1`), and the
 one-step NRMSE of the deadbeat filter (eqs. 7-8) on every output is reported. Without inputs
 the model is a time series: its deadbeat filter is the one-step predictor of the outputs.
+:func:`identify_plant` runs the experiments on any :class:`~ssme_detect.core.plant.Plant`
+itself (PRBS about an operating input) and identifies from them.
 """
 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,13 +22,21 @@ import numpy as np
 
 from ssme_detect.core.artefact import Fields, read_artefact, write_artefact
 from ssme_detect.core.errors import ConfigError, DataError
+from ssme_detect.core.plant import Plant
 from ssme_detect.ident.alpha import AlphaModel, AlphaStructure
 from ssme_detect.ident.fit import AlphaFit, fit_alpha
 from ssme_detect.ident.selection import select_indices
 from ssme_detect.residuals.generators import StateSpaceModel, StateVariableFilter
 from ssme_detect.workflow.records import Records
 
-__all__ = ["RESIDUALS", "SCHEMA", "PlantModel", "identify_records", "load_plant_model"]
+__all__ = [
+    "RESIDUALS",
+    "SCHEMA",
+    "PlantModel",
+    "identify_plant",
+    "identify_records",
+    "load_plant_model",
+]
 
 SCHEMA = "ssme-detect/plant-model/1"
 RESIDUALS = ("filter", "model")
@@ -162,6 +173,7 @@ def identify_records(
     indices: tuple[int, ...] | None = None,
     max_index: int = 3,
     stability: str = "constrain",
+    operating_point: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> PlantModel:
     """Identify a :class:`PlantModel` from ``records`` (module notes).
 
@@ -176,10 +188,22 @@ def identify_records(
     stability
         As :func:`~ssme_detect.ident.fit.fit_alpha` (``"constrain"`` by default here: a
         monitoring model must run free without diverging).
+    operating_point
+        ``(y0, u0)`` the model is linearised about; the records' means by default (a
+        record that starts away from steady state biases them a little).
     """
     u, y = _usable(records)
-    y0 = y.reshape(-1, y.shape[2]).mean(axis=0)
-    u0 = u.reshape(-1, u.shape[2]).mean(axis=0) if u.shape[2] else np.zeros(0)
+    if operating_point is None:
+        y0 = y.reshape(-1, y.shape[2]).mean(axis=0)
+        u0 = u.reshape(-1, u.shape[2]).mean(axis=0) if u.shape[2] else np.zeros(0)
+    else:
+        y0 = np.asarray(operating_point[0], dtype=np.float64).reshape(-1)
+        u0 = np.asarray(operating_point[1], dtype=np.float64).reshape(-1)
+        if y0.shape != (y.shape[2],) or u0.shape != (u.shape[2],):
+            raise ConfigError(
+                f"operating_point must be (y0 of {y.shape[2]} outputs, u0 of {u.shape[2]} "
+                f"inputs); got shapes {y0.shape} and {u0.shape}"
+            )
     if indices is None:
         sel = select_indices(
             u, y, max_index=max_index, dt=records.dt, y0=y0, u0=u0, stability="ignore"
@@ -206,4 +230,80 @@ def identify_records(
         float(fit.spectral_radius),
         float(fit.ridge),
         search,
+    )
+
+
+def identify_plant(
+    plant: Plant,
+    u0: Sequence[float] | np.ndarray,
+    amplitude: Sequence[float] | np.ndarray | float,
+    *,
+    n_samples: int = 2000,
+    n_runs: int = 3,
+    indices: tuple[int, ...] | None = None,
+    max_index: int = 3,
+    max_hold: int = 4,
+    seed: int = 0,
+) -> PlantModel:
+    r"""Identify a :class:`PlantModel` of any :class:`~ssme_detect.core.plant.Plant` by
+    experiment: random-hold PRBS about the operating input ``u0``
+    (:func:`~ssme_detect.ident.excitation.prbs`, levels :math:`u_0 \pm a`, after 10 samples
+    at :math:`u_0`), run through ``plant.simulate``, then :func:`identify_records` about
+    :math:`(y_0, u_0)`, :math:`y_0` the output over those first 10 samples (a plant starts
+    from the steady state of its first input).
+
+    Parameters
+    ----------
+    plant
+        The process (the SSME's :class:`~ssme_detect.engine.plant.SSMEPlant`, a user's own).
+    u0
+        Operating input, one value per input.
+    amplitude
+        PRBS level :math:`a` about ``u0`` (one per input, or one for all).
+    n_samples, n_runs
+        Length and number of the experiments.
+    indices, max_index
+        As :func:`identify_records`.
+    max_hold
+        Longest hold of a PRBS level [samples]: longer holds excite lower frequencies.
+    seed
+        Of the excitation and of the plant's own randomness.
+    """
+    from ssme_detect.core.errors import describe
+    from ssme_detect.ident.excitation import prbs
+
+    if not isinstance(plant, Plant):
+        raise ConfigError(f"plant must implement the Plant protocol; got {describe(plant)}")
+    m = len(plant.input_names)
+    base = np.asarray(u0, dtype=np.float64).reshape(-1)
+    if base.shape != (m,) or not np.all(np.isfinite(base)):
+        raise ConfigError(
+            f"u0 must give {m} finite inputs ({', '.join(plant.input_names)}); got {describe(u0)}"
+        )
+    amp = np.broadcast_to(np.asarray(amplitude, dtype=np.float64), (m,))
+    if not np.all(np.isfinite(amp) & (amp > 0)):
+        raise ConfigError(
+            f"amplitude must be finite and > 0 for every input; got {describe(amplitude)}"
+        )
+    rng = np.random.default_rng(seed)
+    lead_in = 10  # samples at u0 before the PRBS: the plant rests at its steady state there
+    u = np.stack(
+        [
+            base + prbs(n_samples, m, amp, max_hold=max_hold, lead_in=lead_in, rng=rng)
+            for _ in range(n_runs)
+        ]
+    )
+    y = np.asarray(plant.simulate(u, rng=rng), dtype=np.float64)
+    y0 = y[:, :lead_in].reshape(-1, y.shape[2]).mean(axis=0)  # the steady output at u0
+    records = Records(
+        names=tuple(f"experiment{k}" for k in range(n_runs)),
+        u=u,
+        y=y,
+        inputs=tuple(plant.input_names),
+        outputs=tuple(plant.output_names),
+        dt=float(plant.dt),
+        lengths=(n_samples,) * n_runs,
+    )
+    return identify_records(
+        records, indices=indices, max_index=max_index, operating_point=(y0, base)
     )
