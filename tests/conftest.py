@@ -1,10 +1,30 @@
-"""Shared fixtures: one calibrated engine model per test session."""
+"""Shared fixtures: one calibrated engine model per test session; a cache of the tests' own.
+
+The tests never read or write the user's cache (``~/.cache/ssme-detect``): before any test
+runs, ``SSME_DETECT_CACHE`` points at a fresh folder of this session (inherited by the
+commands the tests start), so an entry left by other code can never answer a test, and a
+test run leaves nothing behind.
+"""
 
 from __future__ import annotations
+
+import os
+import shutil
+import tempfile
 
 import pytest
 
 from ssme_detect.engine import EngineModel
+
+_CACHE = tempfile.mkdtemp(prefix="ssme-detect-test-cache-")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    os.environ["SSME_DETECT_CACHE"] = _CACHE
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    shutil.rmtree(_CACHE, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

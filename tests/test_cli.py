@@ -372,6 +372,7 @@ def test_cache_dir_falls_back_when_home_is_unusable(
     assert cache.cache_dir() == tmp_path / "mine"
 
 
+@pytest.mark.slow
 def test_diagnosis_command_writes_its_measurements(tmp_path: Path) -> None:
     # a small draw (the defaults take minutes): the numbers are checked in
     # tests/ssme/test_diagnoser_training.py; here the command, its JSON and its table

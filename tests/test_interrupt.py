@@ -56,6 +56,7 @@ def test_ctrl_c_during_identify_leaves_the_earlier_model_and_no_new_file(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.sdm"]  # nothing staged left
 
 
+@pytest.mark.slow
 def test_ctrl_c_reaches_the_worker_processes_too(tmp_path: Path) -> None:
     # joblib's workers get the terminal's SIGINT as well: no traceback from any of them
     argv = ["gap-trials", "--n", "6", "--jobs", "2", "--json", "t.json", "--report", "rep"]

@@ -94,6 +94,7 @@ def test_gap_refuses_bad_arguments(tmp_path: Path, capsys) -> None:  # type: ign
     assert "at least 76 valid samples" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_gap_with_the_engine_model_names_a_hidden_actuator_lag(tmp_path: Path) -> None:
     from ssme_detect.engine.profiles import CommandHistory
 
@@ -117,6 +118,7 @@ def test_gap_with_the_engine_model_names_a_hidden_actuator_lag(tmp_path: Path) -
     assert doc["ranking"][0]["params"]["tau"] == pytest.approx(0.2, rel=0.2)
 
 
+@pytest.mark.slow
 def test_a_hidden_turbine_efficiency_loss_is_found_with_the_engine() -> None:
     from ssme_detect.core.intake import RealRuns
     from ssme_detect.gap.diagnosis import diagnose_gap
@@ -142,6 +144,7 @@ def test_a_hidden_turbine_efficiency_loss_is_found_with_the_engine() -> None:
     assert fit.shrink_ratio > 1.5
 
 
+@pytest.mark.slow
 def test_gap_trials_cli_contract(tmp_path: Path) -> None:
     out = tmp_path / "trials.json"
     rep = tmp_path / "rep"

@@ -26,6 +26,8 @@ from ssme_detect.ssme.diagnoser_training import (
 from ssme_detect.ssme.evidence import component_of
 from ssme_detect.ssme.scenarios import DIAGNOSIS_MODES, corner_sweeps, draw_cases, simulate_cases
 
+pytestmark = pytest.mark.slow  # minutes of simulation: make test-fast skips it
+
 DURATION = 16.0
 SETTINGS = DiagnoserSettings(n_train=80, n_calibration=40, n_nominal=150, duration=DURATION)
 LABELS = [m.label for m in DIAGNOSIS_MODES]

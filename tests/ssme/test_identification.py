@@ -20,6 +20,8 @@ from ssme_detect.cli import main
 from ssme_detect.engine.plant import PAPER_OUTPUTS
 from ssme_detect.ident.linked import LinkedModel
 
+pytestmark = pytest.mark.slow  # minutes of simulation: make test-fast skips it
+
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
