@@ -248,7 +248,7 @@ def test_a_stand_in_whose_leftover_is_slow_does_not_explain(
     # a 4-sigma offset of Pc with the bias withheld: a span error takes it all but
     # b (1 - y / ybar), which follows Pc's level. Spread over every sample that is within
     # the noise's mean square (leftover z about 1), but the segment means see it
-    import ssme_detect.gap.attribution as A
+    import ssme_detect.gap.evidence as E
 
     u, y = runs
     hidden = y.copy()
@@ -265,7 +265,7 @@ def test_a_stand_in_whose_leftover_is_slow_does_not_explain(
     assert not gain.adequate
     assert att.verdict == "unexplained"
     # without the segment test the span error would have been the answer
-    monkeypatch.setattr(A, "structure_z", lambda e, var: 0.0)
+    monkeypatch.setattr(E, "structure_z", lambda e, var: 0.0)
     att = attribute(*_split(real, u, y), cands, DT, noise_var=noise)
     assert (att.verdict, att.verdict_channel) == ("sensor-gain", "pc_psia")
 

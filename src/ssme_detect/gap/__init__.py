@@ -5,8 +5,10 @@
 cross-correlation), :mod:`~ssme_detect.gap.where` (per channel, segment, region,
 frequency band; whiteness and cross-correlation), :mod:`~ssme_detect.gap.model_error`
 (the model-error model and its confidence region), :mod:`~ssme_detect.gap.effects` (the
-candidate library), :mod:`~ssme_detect.gap.attribution` (fitting, ranking, the verdict,
-pairs), :mod:`~ssme_detect.gap.how_much` (before and after on held-out runs),
+candidate library), :mod:`~ssme_detect.gap.attribution` (``attribute``: fit, rank, decide;
+its pieces in :mod:`~ssme_detect.gap.candidate`, :mod:`~ssme_detect.gap.evidence`,
+:mod:`~ssme_detect.gap.fitting` and :mod:`~ssme_detect.gap.verdict`),
+:mod:`~ssme_detect.gap.how_much` (before and after on held-out runs),
 :mod:`~ssme_detect.gap.simulators`, :mod:`~ssme_detect.gap.diagnosis`
 (``diagnose_gap``) and :mod:`~ssme_detect.gap.report`; the blind check
 (:mod:`~ssme_detect.gap.hidden`, :mod:`~ssme_detect.gap.trials`, ``gap_trials``) and the

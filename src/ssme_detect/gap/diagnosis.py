@@ -28,10 +28,12 @@ import numpy as np
 from ssme_detect.core.errors import ConfigError, DataError, describe
 from ssme_detect.core.intake import RealRuns
 from ssme_detect.gap.align import align_runs, run_length
-from ssme_detect.gap.attribution import Attribution, attribute, candidates
+from ssme_detect.gap.attribution import attribute
+from ssme_detect.gap.candidate import candidates
 from ssme_detect.gap.how_much import how_much
 from ssme_detect.gap.model_error import ModelErrorModel, fit_model_error
 from ssme_detect.gap.simulators import Simulator
+from ssme_detect.gap.verdict import Attribution
 from ssme_detect.gap.where import (
     band_coherence,
     channel_nrmse,

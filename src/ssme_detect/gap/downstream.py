@@ -18,7 +18,7 @@ much of it the gap tool's correction wins back:
    and the two-level classifier (:class:`~ssme_detect.classify.TwoLevelClassifier`,
    the paper's six faults plus interpolated severities) are designed on the nominal
    simulator; *after*: on the simulator with the answer's effect added
-   (:meth:`~ssme_detect.gap.attribution.Attribution.corrected`). Both are scored on the
+   (:meth:`~ssme_detect.gap.verdict.Attribution.corrected`). Both are scored on the
    same real runs: false alarms per sample on the fault-free ones, valve accuracy and
    severity error on the faulted ones.
 

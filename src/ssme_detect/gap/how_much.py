@@ -26,7 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from ssme_detect.gap.attribution import Attribution, Simulator, ljung_box_p
+from ssme_detect.gap.candidate import Simulator
+from ssme_detect.gap.evidence import ljung_box_p
+from ssme_detect.gap.verdict import Attribution
 from ssme_detect.gap.where import channel_nrmse
 
 __all__ = ["alarm_share", "false_alarm_rate", "how_much"]
