@@ -98,11 +98,12 @@ def test_an_unreachable_scheduler_is_one_line_and_fast(
 
     pytest.importorskip("distributed")
     import ssme_detect.bench.benchmark as bench
+    import ssme_detect.bench.scheduling as scheduling
 
     with socket.socket() as s:  # a port nothing listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    monkeypatch.setattr(bench, "CONNECT_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(scheduling, "CONNECT_TIMEOUT_S", 2.0)
 
     def no_model() -> None:
         raise AssertionError("the linked model was loaded before the scheduler answered")

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ssme_detect.bench.benchmark import BenchmarkResult
+from ssme_detect.bench.results import BenchmarkResult
 from ssme_detect.core.fileio import atomic_write, ensure_folder
 
 __all__ = ["markdown_table", "write_report"]

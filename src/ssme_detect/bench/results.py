@@ -1,0 +1,95 @@
+"""The benchmark's result types: one detector's scores, and the whole campaign's."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from ssme_detect.bench.campaign import CampaignSettings
+from ssme_detect.bench.isolation import IsolationResult
+
+__all__ = ["BenchmarkResult", "DetectorScore"]
+
+
+@dataclass(frozen=True)
+class DetectorScore:
+    """One detector's scores (None where a value does not exist)."""
+
+    far_per_hour: float
+    far_ci: tuple[float, float]
+    false_alarms: int
+    median_delay_s: float | None
+    p95_delay_s: float | None
+    missed_rate: float
+    auc: float | None
+    bound_delay_s: float | None
+    delay_to_bound: float | None
+    early_alarm_runs: int
+    thresholds: dict[str, float]
+    by_severity: dict[str, dict[str, Any]]
+    by_mode: dict[str, dict[str, Any]]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain form (the JSON contract's fields first)."""
+        return {
+            "far_per_hour": self.far_per_hour,
+            "median_delay_s": self.median_delay_s,
+            "p95_delay_s": self.p95_delay_s,
+            "missed_rate": self.missed_rate,
+            "auc": self.auc,
+            "bound_delay_s": self.bound_delay_s,
+            "delay_to_bound": self.delay_to_bound,
+            "far_ci_per_hour": list(self.far_ci),
+            "false_alarms": self.false_alarms,
+            "early_alarm_runs": self.early_alarm_runs,
+            "thresholds": self.thresholds,
+            "by_severity": self.by_severity,
+            "by_mode": self.by_mode,
+        }
+
+
+@dataclass(frozen=True)
+class BenchmarkResult:
+    """Everything :func:`run_benchmark` measured."""
+
+    settings: CampaignSettings
+    detectors: dict[str, DetectorScore]
+    oracle: dict[str, Any]
+    isolation: IsolationResult
+    n_scenarios: int
+    n_binding: int
+    engine_hours: float
+    calibration_hours: float
+    kalman_q: dict[str, float]
+    cases: list[dict[str, Any]] = field(repr=False)
+    delays: dict[str, list[float | None]] = field(repr=False)
+    roc_curves: dict[str, dict[str, list[float]]] = field(repr=False)
+    wall_s: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document of ``ssme-detect benchmark``."""
+        iso = self.isolation
+        return {
+            "detectors": {k: v.to_dict() for k, v in self.detectors.items()},
+            "isolation": {
+                "accuracy": iso.accuracy,
+                "confusion": iso.confusion,
+                "baseline": "sklearn MLPClassifier(32)",
+                "baseline_accuracy": iso.baseline_accuracy,
+                "baseline_confusion": iso.baseline_confusion,
+                "n_test": iso.n_test,
+            },
+            "severity": {
+                "mae_deg": iso.mae_deg,
+                "baseline": "sklearn MLPRegressor(32) per valve",
+                "baseline_mae_deg": iso.baseline_mae_deg,
+            },
+            "n_scenarios": self.n_scenarios,
+            "engine_hours": self.engine_hours,
+            "calibration_hours": self.calibration_hours,
+            "n_binding": self.n_binding,
+            "oracle": self.oracle,
+            "kalman_q": self.kalman_q,
+            "settings": self.settings.to_dict(),
+            "wall_s": self.wall_s,
+        }
