@@ -194,3 +194,27 @@ def test_a_detector_calibrated_for_another_model_is_refused(
     assert main([*argv, "--time-column", "time", "--json", str(tmp_path / "x.json"), "-q"]) == 2
     assert "calibrated for another model" in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
+
+
+def test_records_at_another_interval_than_the_model_are_refused_unless_resampled(
+    plant: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    model, det = tmp_path / "m.sdm", tmp_path / "d.sdm"
+    base = ["identify", "--data", str(plant / "train"), "--inputs", "valve0,valve1", "-q"]
+    assert (
+        main([*base, "--outputs", "sensor0,sensor1", "--time-column", "time", "--out", str(model)])
+        == 0
+    )
+    slow = tmp_path / "slow"
+    slow.mkdir()
+    for f in (plant / "normal").glob("*.csv"):
+        frame = pd.read_csv(f)
+        frame["time"] *= 2.0  # the same samples, read as every 1 s instead of 0.5 s
+        frame.to_csv(slow / f.name, index=False)
+    cal = ["calibrate", "--model", str(model), "--data", str(slow), "--time-column", "time", "-q"]
+    capsys.readouterr()
+    assert main([*cal, "--out", str(det)]) == 2
+    err = capsys.readouterr().err
+    assert "sampled every 1 s and the model every 0.5 s; give --dt 0.5" in err
+    assert not det.exists()
+    assert main([*cal, "--dt", "0.5", "--out", str(det)]) == 0  # resampled on purpose

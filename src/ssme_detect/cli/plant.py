@@ -126,8 +126,8 @@ def calibrate(
     quiet: QuietOpt = False,
 ) -> None:
     """Calibrate a detector on normal records to a false-alarm rate per sample or per hour."""
-    from ssme_detect.workflow import DETECTORS, calibrate_records, load_plant_model, read_records
-    from ssme_detect.workflow.records import check_same_channels
+    from ssme_detect.workflow import DETECTORS, calibrate_records, load_plant_model
+    from ssme_detect.workflow.records import check_same_channels, read_records_like
 
     choice("--detector", detector, DETECTORS)
     choice("--per", per, ("sample", "hour"))
@@ -140,8 +140,13 @@ def calibrate(
         inputs={"--data": data, "--model": model},
     ) as rep:
         pm = load_plant_model(model)
-        records = read_records(
-            data, inputs=pm.inputs, outputs=pm.outputs, time_column=time_column, dt=dt or pm.dt
+        records = read_records_like(
+            data,
+            inputs=pm.inputs,
+            outputs=pm.outputs,
+            model_dt=pm.dt,
+            time_column=time_column,
+            dt=dt,
         )
         check_same_channels(records, pm.inputs, pm.outputs, "--model")
         if rep is not None:
@@ -200,10 +205,9 @@ def detect(
         detect_records,
         load_plant_detector,
         load_plant_model,
-        read_records,
     )
     from ssme_detect.workflow.detection import write_residuals
-    from ssme_detect.workflow.records import check_same_channels
+    from ssme_detect.workflow.records import check_same_channels, read_records_like
 
     window_range = parse_samples(samples)
     with session(
@@ -214,8 +218,13 @@ def detect(
     ):
         pm = load_plant_model(model)
         pd_ = load_plant_detector(detector)
-        records = read_records(
-            data, inputs=pm.inputs, outputs=pm.outputs, time_column=time_column, dt=dt or pm.dt
+        records = read_records_like(
+            data,
+            inputs=pm.inputs,
+            outputs=pm.outputs,
+            model_dt=pm.dt,
+            time_column=time_column,
+            dt=dt,
         )
         check_same_channels(records, pm.inputs, pm.outputs, "--model")
         runs, res = detect_records(pm, pd_, records, samples=window_range)
