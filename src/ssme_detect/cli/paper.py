@@ -11,9 +11,9 @@ from ssme_detect.cli._app import app
 from ssme_detect.cli._common import SEED_MAX, JsonOpt, QuietOpt, console, emit, say_of, session
 from ssme_detect.cli.diagnosis import DEMO_FAULTS, diagnose_table, run_diagnose
 
-DEMO_ESTIMATE_S = 45
-"""What ``demo`` says it takes with an empty cache on a 2-core machine: 44.7 s measured with
-``time make demo`` on a fresh clone (README)."""
+DEMO_ESTIMATE_S = 30
+"""What ``demo`` says it takes with an empty cache on a 2-core machine: 29.5 s measured with
+``time ssme-detect demo`` on a fresh clone, the engine's kernels not yet compiled (0.3.0)."""
 
 _TRAINING = (
     "opov-stuck:45",
