@@ -8,7 +8,9 @@
   batch and streaming.
 - :mod:`~ssme_detect.residuals.kernels`: their compiled step, shared by batch and streaming.
 - :mod:`~ssme_detect.residuals.pca`: :class:`PCAResidual`, the process-monitoring residuals
-  of a plant without a model (whitened PCA scores and residual-subspace coordinates).
+  of a plant without a model (whitened PCA scores and residual-subspace coordinates);
+  :mod:`~ssme_detect.residuals.pls`: :class:`PLSResidual`, the whitened prediction errors of
+  a partial-least-squares regression of outputs on inputs.
 """
 
 from ssme_detect.residuals.generators import (
@@ -19,10 +21,12 @@ from ssme_detect.residuals.generators import (
     StateVariableFilter,
 )
 from ssme_detect.residuals.pca import PCAResidual
+from ssme_detect.residuals.pls import PLSResidual
 from ssme_detect.residuals.schedule import ScheduledMatrices
 
 __all__ = [
     "PCAResidual",
+    "PLSResidual",
     "ResidualGenerator",
     "ResidualResult",
     "ScheduledMatrices",
