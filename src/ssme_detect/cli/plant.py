@@ -127,7 +127,6 @@ def calibrate(
 ) -> None:
     """Calibrate a detector on normal records to a false-alarm rate per sample or per hour."""
     from ssme_detect.workflow import DETECTORS, calibrate_records, load_plant_model
-    from ssme_detect.workflow.records import check_same_channels, read_records_like
 
     choice("--detector", detector, DETECTORS)
     choice("--per", per, ("sample", "hour"))
@@ -140,15 +139,7 @@ def calibrate(
         inputs={"--data": data, "--model": model},
     ) as rep:
         pm = load_plant_model(model)
-        records = read_records_like(
-            data,
-            inputs=pm.inputs,
-            outputs=pm.outputs,
-            model_dt=pm.dt,
-            time_column=time_column,
-            dt=dt,
-        )
-        check_same_channels(records, pm.inputs, pm.outputs, "--model")
+        records = pm.read_records(data, time_column=time_column, dt=dt)
         if rep is not None:
             rep.stage(f"calibrating {detector} on {records.n_runs} runs")
         det = calibrate_records(
@@ -207,7 +198,6 @@ def detect(
         load_plant_model,
     )
     from ssme_detect.workflow.detection import write_residuals
-    from ssme_detect.workflow.records import check_same_channels, read_records_like
 
     window_range = parse_samples(samples)
     with session(
@@ -218,15 +208,7 @@ def detect(
     ):
         pm = load_plant_model(model)
         pd_ = load_plant_detector(detector)
-        records = read_records_like(
-            data,
-            inputs=pm.inputs,
-            outputs=pm.outputs,
-            model_dt=pm.dt,
-            time_column=time_column,
-            dt=dt,
-        )
-        check_same_channels(records, pm.inputs, pm.outputs, "--model")
+        records = pm.read_records(data, time_column=time_column, dt=dt)
         runs, res = detect_records(pm, pd_, records, samples=window_range)
         if residuals is not None:
             write_residuals(residuals, runs, res, pm.outputs)

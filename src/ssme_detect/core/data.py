@@ -1,10 +1,9 @@
-"""Run and RunBatch: sampled engine records, with names, units and metadata.
+"""Run and RunBatch: sampled records of a plant, with names, units and metadata.
 
 Arrays are time-first: one run is ``(n_samples, n_columns)``, a batch
-``(n_runs, n_samples, n_columns)``. Columns carry names and units (``pc_psia``, ``mr``,
-``s_hpft_rpm``, ``s_hpot_rpm``, valve commands ``opov_cmd_deg``, ``fpov_cmd_deg`` and
-positions ``opov_pos_deg``, ``fpov_pos_deg``, ...). ``values`` are what the sensors
-report; ``truth`` (when kept) the noise-free process outputs.
+``(n_runs, n_samples, n_columns)``. Columns carry whatever names and units the plant has
+(the SSME's engine, for one, names its own in :mod:`ssme_detect.engine.channels`).
+``values`` are what the sensors report; ``truth`` (when kept) the noise-free process outputs.
 """
 
 from __future__ import annotations

@@ -109,7 +109,7 @@ def check_path(name: str, value: Any) -> Path:
 def check_csv_header(path: str | Path) -> None:
     """Refuse a CSV file whose header names a column twice.
 
-    pandas would read the second ``pc_psia`` as ``pc_psia.1``, so a duplicate would pass
+    pandas would read the second ``p1`` as ``p1.1``, so a duplicate would pass
     every later check under another name; the header is read here as it is written.
 
     Raises

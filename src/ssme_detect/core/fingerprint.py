@@ -127,7 +127,7 @@ def code_fingerprint(module: str) -> str:
     Parameters
     ----------
     module
-        A module of the package, e.g. ``"ssme_detect.ssme.identification"``.
+        A module of the package, e.g. ``"ssme_detect.ident.linked"``.
     """
     h = hashlib.sha256()
     for m in module_closure(module):

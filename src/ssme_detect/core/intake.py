@@ -234,7 +234,7 @@ def read_runs(
         ``{name in the file: name to use}``.
     units
         ``{column: (unit in the file, unit of the model)}``, e.g.
-        ``{"pc_psia": ("kPa", "psia")}``; ``t_s`` may be given in ``ms``.
+        ``{"p_inlet": ("kPa", "psia")}``; ``t_s`` may be given in ``ms``.
     run_column
         The run column of a Parquet file.
     max_gap_s

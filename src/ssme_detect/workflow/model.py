@@ -27,7 +27,7 @@ from ssme_detect.ident.alpha import AlphaModel, AlphaStructure
 from ssme_detect.ident.fit import AlphaFit, fit_alpha
 from ssme_detect.ident.selection import select_indices
 from ssme_detect.residuals.generators import StateSpaceModel, StateVariableFilter
-from ssme_detect.workflow.records import Records
+from ssme_detect.workflow.records import Records, data_interval, read_records
 
 __all__ = [
     "RESIDUALS",
@@ -72,6 +72,24 @@ class PlantModel:
     def dt(self) -> float:
         """Sample interval [s]."""
         return float(self.model.dt)
+
+    def read_records(
+        self, path: str | Path, *, time_column: str = "t_s", dt: float | None = None
+    ) -> Records:
+        """The model's channels from the runs under ``path``: the data's own interval must
+        be the model's (within 0.1 %), or ``dt`` given to resample onto it on purpose."""
+        if dt is None:
+            own = data_interval(path, time_column)
+            if abs(own - self.dt) > 1e-3 * self.dt:
+                raise DataError(
+                    f"--data: the records are sampled every {own:g} s and the model every "
+                    f"{self.dt:g} s; give --dt {self.dt:g} to resample them onto the model's "
+                    "interval"
+                )
+            dt = self.dt
+        return read_records(
+            path, inputs=self.inputs, outputs=self.outputs, time_column=time_column, dt=dt
+        )
 
     def residuals(self, records: Records, kind: str = "filter") -> np.ndarray:
         r"""Residuals of every run ``(R, N, p)``: :math:`\delta y_1` of the deadbeat filter

@@ -18,14 +18,7 @@ import numpy as np
 from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.core.intake import read_runs
 
-__all__ = [
-    "Records",
-    "check_same_channels",
-    "data_interval",
-    "describe_records",
-    "read_records",
-    "read_records_like",
-]
+__all__ = ["Records", "data_interval", "describe_records", "read_records"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,41 +135,6 @@ def read_records(
     runs = read_runs(path, inputs=ins, outputs=outs, dt=step, rename=rename, **read_options)
     lengths = tuple(int(r["samples"]) for r in runs.report)
     return Records(runs.names, runs.u, runs.y, ins, outs, step, lengths)
-
-
-def read_records_like(
-    path: str | Path,
-    *,
-    inputs: Sequence[str],
-    outputs: Sequence[str],
-    model_dt: float,
-    time_column: str = "t_s",
-    dt: float | None = None,
-) -> Records:
-    """Records for a model sampled at ``model_dt``: the data's own interval must be the
-    model's (within 0.1 %), or ``dt`` given to resample onto it on purpose."""
-    if dt is None:
-        own = data_interval(path, time_column)
-        if abs(own - model_dt) > 1e-3 * model_dt:
-            raise DataError(
-                f"--data: the records are sampled every {own:g} s and the model every "
-                f"{model_dt:g} s; give --dt {model_dt:g} to resample them onto the model's "
-                "interval"
-            )
-        dt = model_dt
-    return read_records(path, inputs=inputs, outputs=outputs, time_column=time_column, dt=dt)
-
-
-def check_same_channels(
-    records: Records, inputs: Sequence[str], outputs: Sequence[str], what: str
-) -> None:
-    """Refuse records whose channels differ from a model's (``what`` names the model)."""
-    if tuple(records.inputs) != tuple(inputs) or tuple(records.outputs) != tuple(outputs):
-        raise DataError(
-            f"--data: the records have inputs {list(records.inputs)} and outputs "
-            f"{list(records.outputs)}; {what} was made for inputs {list(inputs)} and outputs "
-            f"{list(outputs)}"
-        )
 
 
 def describe_records(records: Records) -> dict[str, Any]:
