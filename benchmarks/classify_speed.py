@@ -19,8 +19,8 @@ import warnings
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPClassifier
 
-from ssme_detect.classify import TwoLevelClassifier
 from ssme_detect.core.fileio import provenance, write_json
+from ssme_detect.ssme.classifier import paper_classifier, paper_windows
 from ssme_detect.ssme.engine_residuals import default_linked_model
 from ssme_detect.ssme.reproduce import TRAINING, fault_windows
 
@@ -43,8 +43,9 @@ def main() -> None:
     pc, mr = fault_windows(linked, TRAINING)
     valve = [v for v, _ in TRAINING]
     sev = [s for _, s in TRAINING]
-    TwoLevelClassifier(seed=0).fit(pc, mr, valve, sev)  # warm-up: torch's first call
-    t_ours = _best(lambda: TwoLevelClassifier(seed=0).fit(pc, mr, valve, sev), args.repeats)
+    windows = paper_windows(pc, mr)
+    paper_classifier(seed=0).fit(windows, valve, sev)  # warm-up: torch's first call
+    t_ours = _best(lambda: paper_classifier(seed=0).fit(windows, valve, sev), args.repeats)
 
     def sklearn_fit() -> None:
         with warnings.catch_warnings():

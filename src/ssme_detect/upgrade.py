@@ -84,6 +84,7 @@ _SCHEMAS = (
     "ssme-detect/linked-model/2",
     "ssme-detect/detector/2",
     "ssme-detect/classifier/2",
+    "ssme-detect/classifier/3",
     "ssme-detect/diagnoser/2",
 )
 

@@ -98,4 +98,5 @@ def fitted(
     training_set: tuple[np.ndarray, np.ndarray, list[str], np.ndarray],
 ) -> TwoLevelClassifier:
     """A TwoLevelClassifier fitted once per session on the training set (seed 0)."""
-    return TwoLevelClassifier(seed=0).fit(*training_set)
+    pc, mr, valve, sev = training_set
+    return TwoLevelClassifier(SEVERITIES, seed=0).fit({"pc": pc, "mr": mr}, valve, sev)

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from ssme_detect.classify import (
-    FAULT_CLASSES,
     combine,
     decide,
     extrapolation,
@@ -16,6 +15,7 @@ from ssme_detect.classify import (
 from ssme_detect.core.errors import ConfigError
 
 FPOV = (53.0, 57.0, 59.5)
+VALVES = ("opov", "fpov")
 
 
 @pytest.mark.parametrize(
@@ -30,21 +30,26 @@ FPOV = (53.0, 57.0, 59.5)
     ],
 )
 def test_decision_rule(a: list[float], expected: str) -> None:
-    assert decide(np.array([a]))[0] == expected
+    assert decide(np.array([a]), VALVES)[0] == expected
 
 
 def test_combined_evidence_is_the_mean_of_the_two_networks() -> None:
     pc, mr = np.array([[0.9, 0.2]]), np.array([[0.3, 0.1]])
     np.testing.assert_allclose(combine(pc, mr), [[0.6, 0.15]])
-    assert decide(combine(pc, mr))[0] == "opov"  # one confident network outvotes the other
+    assert decide(combine(pc, mr), VALVES)[0] == "opov"  # one confident network outvotes
+    np.testing.assert_allclose(combine(pc, mr, np.array([[0.0, 0.9]])), [[0.4, 0.4]])
 
 
 def test_probabilities_sum_to_one_and_their_argmax_is_the_decision() -> None:
     a = np.random.default_rng(5).uniform(size=(2000, 2))
-    p = fault_probabilities(a)
+    p = fault_probabilities(a, VALVES)
     np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-12)
-    assert np.array_equal(np.asarray(FAULT_CLASSES)[p.argmax(axis=1)], decide(a))
-    saturated = fault_probabilities(np.array([[1.0, 1.0], [0.0, 0.0]]))
+    assert np.array_equal(np.asarray([*VALVES, "none"])[p.argmax(axis=1)], decide(a, VALVES))
+    # the formula for two classes, term by term
+    ao, af = a[:, 0], a[:, 1]
+    raw = np.stack([ao * (1 - af), af * (1 - ao), (1 - ao) * (1 - af)], axis=1)
+    np.testing.assert_allclose(p, raw / raw.sum(axis=1, keepdims=True), rtol=1e-12)
+    saturated = fault_probabilities(np.array([[1.0, 1.0], [0.0, 0.0]]), VALVES)
     assert np.isfinite(saturated).all()
     np.testing.assert_allclose(saturated[1], [0.0, 0.0, 1.0], atol=1e-11)
 
@@ -69,3 +74,24 @@ def test_extrapolation_flags_weight_piled_on_an_edge_severity() -> None:
     np.testing.assert_array_equal(extrapolation(a, 0.8)[4], True)
     with pytest.raises(ConfigError, match=r"edge_weight must be in \[0.5, 1\]"):
         extrapolation(a, 0.3)
+
+
+@pytest.mark.parametrize("k", [1, 3, 5])
+def test_any_number_of_fault_classes(k: int) -> None:
+    """The decision and the probabilities' arg-max agree for any K (see rules.py)."""
+    names = tuple(f"f{i}" for i in range(k))
+    a = np.random.default_rng(k).uniform(size=(4000, k))
+    p = fault_probabilities(a, names)
+    assert p.shape == (4000, k + 1)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-12)
+    assert np.array_equal(np.asarray([*names, "none"])[p.argmax(axis=1)], decide(a, names))
+    assert set(decide(a, names)) == {*names, "none"}  # every answer occurs in 4000 draws
+
+
+def test_the_paper_default_is_deprecated_and_bad_names_are_refused() -> None:
+    with pytest.warns(DeprecationWarning, match="pass faults="):
+        assert decide(np.array([[0.9, 0.1]]))[0] == "opov"
+    with pytest.raises(ConfigError, match="faults must name the 3 fault classes"):
+        decide(np.zeros((1, 3)))
+    with pytest.raises(ConfigError, match="faults must name the 2 columns"):
+        fault_probabilities(np.zeros((1, 2)), ("a",))

@@ -15,11 +15,22 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import ssme_detect
-from ssme_detect.classify import NETWORK_NAMES, TwoLevelClassifier, load_classifier, save_classifier
+from ssme_detect.classify import Layout, TwoLevelClassifier, load_classifier, save_classifier
 from ssme_detect.classify.store import SCHEMA
 from ssme_detect.core.errors import ConfigError, DataError
 
 Windows = Callable[[str, float, int, np.random.Generator], tuple[np.ndarray, np.ndarray]]
+NETWORK_NAMES = Layout(("pc", "mr"), ("opov", "fpov")).names
+
+
+def _as_0_2(doc: dict, schema: str) -> None:  # type: ignore[type-arg]
+    """Turn a document of today into what 0.2 wrote: the paper's classifier, no names."""
+    params = doc["params"]
+    for key in ("severities", "channels", "severities_opov", "severities_fpov"):
+        params.pop(key)
+    params.update(severities_opov=[45.0, 47.0, 50.0], severities_fpov=[53.0, 57.0, 59.5])
+    del doc["channels"], doc["faults"]
+    doc["schema"] = schema
 
 
 def test_round_trip_gives_identical_outputs(
@@ -37,11 +48,32 @@ def test_round_trip_gives_identical_outputs(
         assert all(torch.equal(a[k], b[k]) for k in a), name
     rng = np.random.default_rng(21)
     pc, mr = windows("opov", 46.0, 5, rng)
-    np.testing.assert_array_equal(back.predict_proba(pc, mr), fitted.predict_proba(pc, mr))
-    e1, e2 = back.predict_severity(pc, mr, "opov"), fitted.predict_severity(pc, mr, "opov")
-    np.testing.assert_array_equal(e1.pc, e2.pc)
-    np.testing.assert_array_equal(e1.activations_mr, e2.activations_mr)
-    assert back.classify(pc[0], mr[0]) == fitted.classify(pc[0], mr[0])
+    w = {"pc": pc, "mr": mr}
+    np.testing.assert_array_equal(back.predict_proba(w), fitted.predict_proba(w))
+    e1, e2 = back.predict_severity(w, "opov"), fitted.predict_severity(w, "opov")
+    np.testing.assert_array_equal(e1.estimates["pc"], e2.estimates["pc"])
+    np.testing.assert_array_equal(e1.activations["mr"], e2.activations["mr"])
+    one = {"pc": pc[0], "mr": mr[0]}
+    assert back.classify(one).to_dict() == fitted.classify(one).to_dict()
+    assert (back.channels_, back.faults_) == (fitted.channels_, fitted.faults_)
+
+
+def test_a_0_2_classifier_still_loads(
+    fitted: TwoLevelClassifier,
+    windows: Windows,
+    tmp_path: Path,
+    reencode,  # type: ignore[no-untyped-def]
+) -> None:
+    """Schema 2 (0.2: the paper's Pc/MR classifier, severities as two parameters) loads."""
+    f = save_classifier(fitted, tmp_path / "clf.sdm")
+    reencode(f, SCHEMA, lambda d, a: _as_0_2(d, "ssme-detect/classifier/2"))
+    back = load_classifier(f)
+    assert back.channels_ == ("pc", "mr")
+    assert back.severities_ == fitted.severities_
+    assert back.get_params() == fitted.get_params()
+    pc, mr = windows("fpov", 55.0, 4, np.random.default_rng(5))
+    w = {"pc": pc, "mr": mr}
+    np.testing.assert_array_equal(back.predict_proba(w), fitted.predict_proba(w))
 
 
 def test_the_file_is_a_verified_safetensors_payload_with_provenance(
@@ -99,7 +131,7 @@ def test_a_mangled_description_is_a_data_error(
     with pytest.raises(DataError, match="lacks or mangles the entry 'mr-fpov'"):
         load_classifier(f)
     f = save_classifier(fitted, tmp_path / "clf.sdm")
-    reencode(f, SCHEMA, lambda d, a: d["params"].update(severities_opov=[45.0, 47.0]))
+    reencode(f, SCHEMA, lambda d, a: d["severities"].update(opov=[45.0, 47.0]))
     with pytest.raises(DataError, match="sizes do not match"):
         load_classifier(f)
     f = save_classifier(fitted, tmp_path / "clf.sdm")
@@ -112,7 +144,7 @@ def test_bad_save_arguments(fitted: TwoLevelClassifier, tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"ending in \.sdm"):
         save_classifier(fitted, tmp_path / "clf.json")
     with pytest.raises(ConfigError, match="clf must be a fitted TwoLevelClassifier"):
-        save_classifier(TwoLevelClassifier(), tmp_path / "clf.sdm")
+        save_classifier(TwoLevelClassifier({"a": (1.0, 2.0)}), tmp_path / "clf.sdm")
     with pytest.raises(ConfigError, match="output folder"):
         save_classifier(fitted, tmp_path / "no" / "clf.sdm")
     assert list(tmp_path.iterdir()) == []
@@ -140,16 +172,16 @@ def test_a_0_1_classifier_is_refused_then_upgraded_exactly(
                for k, v in net.state_dict().items()}  # fmt: skip
     blob = save(tensors, metadata={"schema": "ssme-detect/classifier/1"})
     (tmp_path / "old.safetensors").write_bytes(blob)
-    doc.update(schema="ssme-detect/classifier/1", tensors="old.safetensors",
-               tensors_sha256=hashlib.sha256(blob).hexdigest())  # fmt: skip
+    _as_0_2(doc, "ssme-detect/classifier/1")
+    doc.update(tensors="old.safetensors", tensors_sha256=hashlib.sha256(blob).hexdigest())
     (tmp_path / "old.json").write_text(json.dumps(doc))
     with pytest.raises(LegacyArtefactError, match="ssme-detect upgrade"):
         load_classifier(tmp_path / "old.json")
     kind, new = upgrade_artefact(tmp_path / "old.json", tmp_path / "new.sdm")
     assert kind == "classifier"
     pc, mr = windows("fpov", 55.0, 4, np.random.default_rng(5))
-    np.testing.assert_array_equal(load_classifier(new).predict_proba(pc, mr),
-                                  fitted.predict_proba(pc, mr))  # fmt: skip
+    w = {"pc": pc, "mr": mr}
+    np.testing.assert_array_equal(load_classifier(new).predict_proba(w), fitted.predict_proba(w))
 
 
 @settings(

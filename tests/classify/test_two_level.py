@@ -13,9 +13,13 @@ import numpy as np
 import pytest
 import torch
 
-from ssme_detect.classify import NETWORK_NAMES, TwoLevelClassifier
+from ssme_detect.classify import FaultDecision, Layout, Severity, TwoLevelClassifier
 from ssme_detect.classify.levels import network_seed
 from ssme_detect.core.errors import ConfigError, DataError
+
+SEVERITIES = {"opov": (45.0, 47.0, 50.0), "fpov": (53.0, 57.0, 59.5)}  # as conftest.py
+
+NETWORK_NAMES = Layout(("pc", "mr"), ("opov", "fpov")).names
 
 Windows = Callable[[str, float, int, np.random.Generator], tuple[np.ndarray, np.ndarray]]
 Data = tuple[np.ndarray, np.ndarray, list[str], np.ndarray]
@@ -26,7 +30,7 @@ def test_held_out_windows_are_classified_by_both_networks(
     fitted: TwoLevelClassifier, windows: Windows, valve: str, severity: float
 ) -> None:
     pc, mr = windows(valve, severity, 30, np.random.default_rng(11))
-    a = fitted.predict_activations(pc, mr)
+    a = fitted.predict_activations({"pc": pc, "mr": mr})
     right, wrong = (0, 1) if valve == "opov" else (1, 0)
     combined = 0.5 * (a["pc"] + a["mr"])
     assert combined[:, right].min() >= 0.9
@@ -35,20 +39,28 @@ def test_held_out_windows_are_classified_by_both_networks(
         assert a[channel][:, right].mean() >= 0.9
         assert (a[channel][:, right] > 0.5).all()
         assert (a[channel][:, wrong] < 0.5).all()
-    assert (fitted.predict(pc, mr) == valve).all()
-    one = fitted.classify(pc[0], mr[0])
-    assert one["predicted"] == valve
-    assert one["by_network"] == {"pc": valve, "mr": valve}
+    assert (fitted.predict({"pc": pc, "mr": mr}) == valve).all()
+    one = fitted.classify({"mr": mr[0], "pc": pc[0]})  # a mapping: any channel order
+    assert isinstance(one, FaultDecision)
+    assert one.predicted == valve
+    assert one.faults == ("opov", "fpov")
+    assert one.by_network == {"pc": valve, "mr": valve}
     # one window and a batch row agree to rounding (BLAS kernels differ with the batch size)
-    np.testing.assert_allclose(one["activations"]["pc"], a["pc"][0], rtol=1e-12)
+    np.testing.assert_allclose(one.activations["pc"], a["pc"][0], rtol=1e-12)
+    np.testing.assert_allclose(one.combined, combined[0], rtol=1e-12)
+    assert one.to_dict()["activations"]["mr"] == pytest.approx(list(a["mr"][0]), rel=1e-12)
+    # an array (n, channels, m) in channel order is the same input as the mapping
+    np.testing.assert_array_equal(
+        fitted.predict_proba(np.stack([pc, mr], axis=1)), fitted.predict_proba({"pc": pc, "mr": mr})
+    )
 
 
 def test_fault_free_windows_give_none(fitted: TwoLevelClassifier, windows: Windows) -> None:
     pc, mr = windows("none", np.nan, 100, np.random.default_rng(12))
-    a = fitted.predict_activations(pc, mr)
+    a = fitted.predict_activations({"pc": pc, "mr": mr})
     assert max(a["pc"].max(), a["mr"].max()) < 0.5
-    assert (fitted.predict(pc, mr) == "none").all()
-    p = fitted.predict_proba(pc, mr)
+    assert (fitted.predict({"pc": pc, "mr": mr}) == "none").all()
+    p = fitted.predict_proba({"pc": pc, "mr": mr})
     assert (p.argmax(axis=1) == 2).all()  # columns: opov, fpov, none
 
 
@@ -70,50 +82,87 @@ def test_unseen_severity_is_interpolated(
     is within it. Measured on these windows (seeds 0 and 1): mean errors <= 0.35 deg.
     """
     pc, mr = windows(valve, severity, 30, np.random.default_rng(13))
-    est = fitted.predict_severity(pc, mr, valve)
+    est = fitted.predict_severity({"pc": pc, "mr": mr}, valve)
     tol = (bracket[1] - bracket[0]) / 4.0
-    for values in (est.pc, est.mr):
+    for values in est.estimates.values():
         assert abs(values.mean() - severity) <= tol
         assert ((values > bracket[0]) & (values < bracket[1])).all()  # every window interpolates
     assert not est.extrapolation.any()
     # the two inner severity nodes of the bracket carry the weight
     inner = [fitted.severities_[valve].index(b) for b in bracket]
-    share = est.activations_pc[:, inner].sum(axis=1) / est.activations_pc.sum(axis=1)
+    a_pc = est.activations["pc"]
+    share = a_pc[:, inner].sum(axis=1) / a_pc.sum(axis=1)
     assert share.min() > 0.8
-    one = fitted.severity(pc[0], mr[0], valve)
-    assert one["pc"] == pytest.approx(est.pc[0], rel=1e-12)
-    assert one["mr"] == pytest.approx(est.mr[0], rel=1e-12)
-    assert one["extrapolation"] is False
+    one = fitted.severity({"pc": pc[0], "mr": mr[0]}, valve)
+    assert isinstance(one, Severity)
+    assert one.estimates["pc"] == pytest.approx(est.estimates["pc"][0], rel=1e-12)
+    assert one.estimates["mr"] == pytest.approx(est.estimates["mr"][0], rel=1e-12)
+    assert one.mean == pytest.approx(est.mean[0], rel=1e-12)
+    assert one.extrapolation is False
 
 
 def test_severity_beyond_the_training_range_is_flagged_not_clamped(
     fitted: TwoLevelClassifier, windows: Windows
 ) -> None:
     pc, mr = windows("opov", 43.0, 20, np.random.default_rng(14))  # 2 deg below 45
-    est = fitted.predict_severity(pc, mr, "opov")
-    assert est.extrapolation_pc.all()
-    assert est.extrapolation_mr.all()
+    est = fitted.predict_severity({"pc": pc, "mr": mr}, "opov")
+    assert est.extrapolation_by_channel["pc"].all()
+    assert est.extrapolation_by_channel["mr"].all()
     # the estimate is what the weighted mean gives (inside the range), reported as is
-    assert (est.pc >= 45.0).all()
-    assert (est.pc < 45.5).all()
-    one = fitted.severity(pc[0], mr[0], "opov")
-    assert one["extrapolation"] is True
-    assert one["extrapolation_by_network"]["pc"] is True
+    assert (est.estimates["pc"] >= 45.0).all()
+    assert (est.estimates["pc"] < 45.5).all()
+    one = fitted.severity({"pc": pc[0], "mr": mr[0]}, "opov")
+    assert one.extrapolation is True
+    assert one.extrapolation_by_channel["pc"] is True
 
 
 def test_same_seed_refits_identically(fitted: TwoLevelClassifier, training_set: Data) -> None:
-    again = TwoLevelClassifier(seed=0).fit(*training_set)
+    pc, mr, valve, sev = training_set
+    again = TwoLevelClassifier(SEVERITIES, seed=0).fit(np.stack([pc, mr], axis=1), valve, sev)
+    assert again.channels_ == ("0", "1")  # unnamed channels of an array
     for name in NETWORK_NAMES:
+        twin = name.replace("pc", "0").replace("mr", "1")
         for key, value in fitted.networks_[name].state_dict().items():
-            assert torch.equal(value, again.networks_[name].state_dict()[key]), (name, key)
-    assert again.reports_ == fitted.reports_
-    pc, mr, _, _ = training_set
-    np.testing.assert_array_equal(again.predict_proba(pc, mr), fitted.predict_proba(pc, mr))
+            assert torch.equal(value, again.networks_[twin].state_dict()[key]), (name, key)
+    assert list(again.reports_.values()) == list(fitted.reports_.values())
 
 
 def test_each_network_and_each_seed_start_from_different_weights() -> None:
-    seeds = {network_seed(s, name) for s in (0, 1) for name in NETWORK_NAMES}
+    seeds = {network_seed(s, i) for s in (0, 1) for i in range(len(NETWORK_NAMES))}
     assert len(seeds) == 2 * len(NETWORK_NAMES)
+
+
+def test_the_forms_before_0_3_still_work_and_warn(
+    fitted: TwoLevelClassifier, training_set: Data
+) -> None:
+    """fit(pc, mr, valve, sev), classify(pc, mr), severities_opov and dict answers: 0.2 code."""
+    pc, mr, valve, sev = training_set
+    with pytest.warns(DeprecationWarning, match="paper's form before 0.3"):
+        old = TwoLevelClassifier(seed=0).fit(pc, mr, valve, sev)
+    assert old.channels_ == ("pc", "mr")
+    assert old.severities_ == SEVERITIES
+    for name in NETWORK_NAMES:  # the very networks of the new form
+        for key, value in fitted.networks_[name].state_dict().items():
+            assert torch.equal(value, old.networks_[name].state_dict()[key]), (name, key)
+    with pytest.warns(DeprecationWarning, match="two arguments"):
+        answer = old.classify(pc[0], mr[0])
+    with pytest.warns(DeprecationWarning, match="answers are objects since 0.3"):
+        assert answer["predicted"] == answer.predicted
+    with pytest.warns(DeprecationWarning, match="two arguments"):
+        one = old.severity(pc[0], mr[0], valve[0])
+    with pytest.warns(DeprecationWarning, match="answers are objects"):
+        assert one["pc"] == one.estimates["pc"]
+    with pytest.warns(DeprecationWarning, match="two arguments"):
+        est = old.predict_severity(pc[:3], mr[:3], valve[0])
+    with pytest.warns(DeprecationWarning, match=r"estimates\['mr'\]"):
+        np.testing.assert_array_equal(est.mr, est.estimates["mr"])
+    with pytest.warns(DeprecationWarning, match="two arguments"):
+        before = old.predict(pc, mr)
+    np.testing.assert_array_equal(before, fitted.predict({"pc": pc, "mr": mr}))
+    changed = TwoLevelClassifier(epochs=1, severities_opov=(44.0, 45.0, 47.0, 50.0))
+    with pytest.warns(DeprecationWarning, match="severities_opov"):
+        levels = changed._severities()
+    assert levels["opov"] == (44.0, 45.0, 47.0, 50.0)
 
 
 def test_fitted_attributes_and_parameters(fitted: TwoLevelClassifier) -> None:
@@ -125,6 +174,8 @@ def test_fitted_attributes_and_parameters(fitted: TwoLevelClassifier) -> None:
         "mr": (200, 20, 2),
         **{f"{c}-{v}": (200, 20, 3) for c in ("pc", "mr") for v in ("opov", "fpov")},
     }
+    assert fitted.channels_ == ("pc", "mr")
+    assert fitted.faults_ == ("opov", "fpov")
     params = TwoLevelClassifier().get_params()
     assert params["hidden"] == 20
     assert params["device"] == "cpu"
@@ -142,44 +193,65 @@ def _fit(training_set: Data, **changes: object) -> None:
     """Fit (one epoch) on a small training set with some arguments or parameters changed."""
     pc, mr, valve, sev = _small(training_set)
     data: dict[str, object] = {"pc": pc, "mr": mr, "valve": valve, "sev": sev}
-    params = {k: v for k, v in changes.items() if k not in data}
+    params: dict[str, object] = {"severities": SEVERITIES}
+    params |= {k: v for k, v in changes.items() if k not in data}
     data |= {k: v for k, v in changes.items() if k in data}
-    clf = TwoLevelClassifier(epochs=1, **params)
-    clf.fit(data["pc"], data["mr"], data["valve"], data["sev"])
+    clf = TwoLevelClassifier(epochs=1, **params)  # type: ignore[arg-type]
+    clf.fit({"pc": data["pc"], "mr": data["mr"]}, data["valve"], data["sev"])
 
 
 @pytest.mark.parametrize(
     ("changes", "error", "match"),
     [
-        ({"pc": np.zeros(200)}, DataError, r"pc_windows must be a real array of shape \(n, m\)"),
-        ({"mr": np.zeros((20, 200))}, DataError, "mr_windows must have 21 rows"),
+        (
+            {"pc": np.zeros(200)},
+            DataError,
+            r"windows\['pc'\] must be a real array of shape \(n, m\)",
+        ),
+        (
+            {"mr": np.zeros((20, 200))},
+            DataError,
+            r"windows\['mr'\] must hold as many windows as windows\['pc'\] \(21\); got 20",
+        ),
         (
             {"mr": np.zeros((21, 150))},
             DataError,
-            r"mr_windows must have as many samples .* \(200\); got 150",
+            r"windows\['mr'\] must have as many samples .* \(200\); got 150",
         ),
         (
             {"valve": ["opov"] * 20 + ["lox"]},
             ConfigError,
-            r"valve\[20\] must be one of 'opov', 'fpov', 'none'; got 'lox'",
+            r"fault\[20\] must be one of 'opov', 'fpov', 'none'; got 'lox'",
         ),
-        ({"valve": "opov"}, ConfigError, "valve must be a sequence of 21 labels"),
+        ({"valve": "opov"}, ConfigError, "fault must be a sequence of 21 labels"),
         (
             {"sev": np.r_[48.0, np.zeros(20)]},
             ConfigError,
-            r"severity\[0\] of a 'opov' window must be one of that valve's training "
-            r"severities \(45.0, 47.0, 50.0\) deg; got 48.0",
+            r"severity\[0\] of a 'opov' window must be one of that fault's training "
+            r"severities \(45.0, 47.0, 50.0\); got 48.0",
         ),
         (
-            {"severities_opov": (45.0, 47.0, 50.0, 52.0)},
+            {"severities": {**SEVERITIES, "opov": (45.0, 47.0, 50.0, 52.0)}},
             DataError,
             r"needs 'opov' windows at every training severity .* none at \[52.0\]",
         ),
         (
-            {"severities_fpov": (57.0, 53.0)},
+            {"severities": {**SEVERITIES, "fpov": (57.0, 53.0)}},
             ConfigError,
-            "severities_fpov must be strictly increasing",
+            r"severities\['fpov'\] must be strictly increasing",
         ),
+        (
+            {"severities": {**SEVERITIES, "none": (1.0, 2.0)}},
+            ConfigError,
+            "a fault class must be a non-empty name other than 'none'",
+        ),
+        ({"severities": None}, ConfigError, "severities must be given"),
+        (
+            {"severities": SEVERITIES, "severities_opov": (1.0, 2.0)},
+            ConfigError,
+            "cannot be given together",
+        ),
+        ({"channels": ("pc", "lox")}, DataError, r"windows must hold the channels \['pc', 'lox'\]"),
         ({"seed": -3}, ConfigError, "seed must be an integer >= 0; got -3"),
         ({"hidden": 0}, ConfigError, "hidden must be an integer >= 1; got 0"),
         ({"device": "gpu"}, ConfigError, "device must be 'cpu', 'cuda' or 'cuda:N'; got 'gpu'"),
@@ -192,16 +264,24 @@ def test_bad_fit_input_names_the_argument(
         _fit(training_set, **changes)
 
 
+def test_network_names_must_not_collide() -> None:
+    with pytest.raises(ConfigError, match="give two networks the name 'a-b-c'"):
+        Layout(("a", "a-b"), ("b-c", "c"))
+
+
 def test_nan_windows_and_non_nan_severity_of_a_fault_free_window(training_set: Data) -> None:
     pc, mr, valve, sev = _small(training_set)
     bad = mr.copy()
     bad[4, 17] = np.nan
-    with pytest.raises(DataError, match="mr_windows must be finite; got nan at row 4, column 17"):
-        TwoLevelClassifier(epochs=1).fit(pc, bad, valve, sev)
+    clf = TwoLevelClassifier(SEVERITIES, epochs=1)
+    with pytest.raises(
+        DataError, match=r"windows\['mr'\] must be finite; got nan at row 4, column 17"
+    ):
+        clf.fit({"pc": pc, "mr": bad}, valve, sev)
     sev = sev.copy()
     sev[-1] = 45.0
     with pytest.raises(ConfigError, match=r"severity\[20\] of a 'none' window must be nan"):
-        TwoLevelClassifier(epochs=1).fit(pc, mr, valve, sev)
+        clf.fit({"pc": pc, "mr": mr}, valve, sev)
 
 
 def test_cuda_requested_without_cuda_fails_before_training(
@@ -216,17 +296,74 @@ def test_cuda_requested_without_cuda_fails_before_training(
 
 def test_bad_prediction_input_names_the_argument(fitted: TwoLevelClassifier) -> None:
     with pytest.raises(ConfigError, match="not fitted yet"):
-        TwoLevelClassifier().predict(np.zeros((1, 200)), np.zeros((1, 200)))
+        TwoLevelClassifier(SEVERITIES).predict({"pc": np.zeros((1, 200))})
     with pytest.raises(
         DataError,
-        match="pc_windows has 150 samples per window, but the classifier was fitted with 200",
+        match=r"windows\['pc'\] has 150 samples per window, but the classifier was fitted "
+        "with 200",
     ):
-        fitted.predict(np.zeros((2, 150)), np.zeros((2, 200)))
+        fitted.predict({"pc": np.zeros((2, 150)), "mr": np.zeros((2, 200))})
     with pytest.raises(
-        DataError, match=r"mr_windows must hold as many windows as pc_windows \(2\); got 3"
+        DataError, match=r"windows\['mr'\] must hold as many windows as windows\['pc'\] \(2\)"
     ):
-        fitted.predict_proba(np.zeros((2, 200)), np.zeros((3, 200)))
-    with pytest.raises(DataError, match=r"pc_window must be one residual window of shape \(200,\)"):
-        fitted.classify(np.zeros((1, 200)), np.zeros(200))
-    with pytest.raises(ConfigError, match="valve must be 'opov' or 'fpov'; got 'none'"):
-        fitted.severity(np.zeros(200), np.zeros(200), "none")
+        fitted.predict_proba({"pc": np.zeros((2, 200)), "mr": np.zeros((3, 200))})
+    with pytest.raises(
+        DataError, match=r"windows must hold the channels \['pc', 'mr'\]; got \['pc'\]"
+    ):
+        fitted.predict({"pc": np.zeros((2, 200))})
+    with pytest.raises(DataError, match=r"windows must hold 2 channels \(pc, mr\); got 3"):
+        fitted.predict(np.zeros((2, 3, 200)))
+    with pytest.raises(
+        DataError, match=r"window\['pc'\] must be one residual window of shape \(200,\)"
+    ):
+        fitted.classify({"pc": np.zeros((1, 200)), "mr": np.zeros(200)})
+    with pytest.raises(ConfigError, match="fault must be one of 'opov', 'fpov'; got 'none'"):
+        fitted.severity({"pc": np.zeros(200), "mr": np.zeros(200)}, "none")
+
+
+def test_any_channels_and_fault_classes() -> None:
+    """Three channels and three fault classes, none of them the paper's.
+
+    Every fault shows in every channel (the averaging rule's premise, as in the paper),
+    each with its own shape, from a random onset in the first half of the window over unit
+    white noise: "leak" a step of size ``s`` (its severity), "clog" a step of ``-s``,
+    "bias" a ramp rising to ``2 s``, scaled by 1, 0.8 and 0.6 in the three channels.
+    Severities 1, 2, 4; held out: 3. A change of >= 1.8 noise SDs over >= 25 samples is
+    plain to a linear read-out, so every held-out window must be classified right and its
+    severity estimate must interpolate, strictly inside (2, 4).
+    """
+    rng = np.random.default_rng(5)
+    faults = {"leak": (1.0, 2.0, 4.0), "clog": (1.0, 2.0, 4.0), "bias": (1.0, 2.0, 4.0)}
+    channels = ("flow", "level", "temp")
+
+    def make(fault: str, s: float, n: int) -> np.ndarray:
+        x = rng.normal(size=(n, 3, 50))
+        onset = rng.integers(0, 25, size=n)
+        gain = np.array([1.0, 0.8, 0.6])[:, None]
+        for i in range(n):
+            k = np.arange(50 - onset[i])
+            shape = {"leak": s + 0 * k, "clog": -s + 0 * k, "bias": 2 * s * k / k[-1]}
+            if fault != "none":
+                x[i, :, onset[i] :] += gain * shape[fault]
+        return x
+
+    xs, labels, sev = [], [], []
+    for f, levels in faults.items():
+        for s in levels:
+            xs.append(make(f, s, 20))
+            labels += [f] * 20
+            sev += [s] * 20
+    xs.append(make("none", 0.0, 20))
+    labels += ["none"] * 20
+    sev += [np.nan] * 20
+    windows = np.concatenate(xs)
+    clf = TwoLevelClassifier(faults, channels=channels, seed=1, severity_targets="interpolated")
+    clf.fit({c: windows[:, i] for i, c in enumerate(channels)}, labels, sev)
+    assert clf.faults_ == ("leak", "clog", "bias")
+    assert set(clf.networks_) == {*channels, *(f"{c}-{f}" for c in channels for f in faults)}
+    for f in faults:
+        test = make(f, 3.0, 10)
+        assert (clf.predict(test) == f).all()
+        est = clf.predict_severity(test, f)
+        assert ((est.mean > 2.0) & (est.mean < 4.0)).all()
+    assert (clf.predict(make("none", 0.0, 10)) == "none").all()

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 
 from ssme_detect.bench.metrics import confusion
-from ssme_detect.classify import TwoLevelClassifier
 from ssme_detect.ident.linked import LinkedModel
+from ssme_detect.ssme.classifier import PAPER_VALVES, paper_classifier, paper_windows
 from ssme_detect.ssme.reproduce import (
     PaperSettings,
     fault_windows,
@@ -76,20 +76,20 @@ def isolation_benchmark(linked: LinkedModel, n_test: int, *, seed: int = 0) -> I
     faults, pc, mr = interpolated_training_set(linked, ps)
     valves = np.array([v for v, _ in faults])
     sev = np.array([s for _, s in faults])
-    clf = TwoLevelClassifier(seed=seed, severity_targets="interpolated").fit(pc, mr, valves, sev)
+    clf = paper_classifier(seed=seed, severity_targets="interpolated")
+    clf.fit(paper_windows(pc, mr), valves, sev)
 
     tests = _test_faults(n_test, seed)
     tpc, tmr = fault_windows(linked, tests, noise="default", seed=20_000_000 + 1000 * seed)
     t_valve = np.array([v for v, _ in tests])
     t_sev = np.array([s for _, s in tests])
 
-    pred = clf.predict(tpc, tmr)
+    pred = clf.predict(paper_windows(tpc, tmr))
     est = np.full(n_test, np.nan)
-    for v in ("opov", "fpov"):
+    for v in PAPER_VALVES:
         sel = pred == v
         if sel.any():
-            e = clf.predict_severity(tpc[sel], tmr[sel], v)
-            est[sel] = 0.5 * (e.pc + e.mr)
+            est[sel] = clf.predict_severity(paper_windows(tpc[sel], tmr[sel]), v).mean
 
     x = np.hstack([pc, mr])
     tx = np.hstack([tpc, tmr])

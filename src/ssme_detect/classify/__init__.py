@@ -1,28 +1,33 @@
 """Neural-network fault classification after Duyar & Merrill (1992), Fig. 5.
 
-Two levels of small sigmoid networks read residual windows (200 samples of 0.04 s):
-the classifier level (a Pc and an MR network) says which valve is stuck, the severity
-level (Pc-OPOV, Pc-FPOV, MR-OPOV, MR-FPOV networks) how badly, as an
-activation-weighted average of the training severities.
+Two levels of small sigmoid networks read residual windows of any channels: the
+classifier level (one network per channel) says which fault is present, the severity
+level (one network per channel and fault) how badly, as an activation-weighted average
+of the training severities. The paper's classifier (Pc and MR windows of 200 samples,
+the stuck OPOV and FPOV) is :func:`ssme_detect.ssme.classifier.paper_classifier`.
 
 - :class:`TwoLevelClassifier`: the whole system (``fit``, ``classify``, ``severity``
-  and their batch forms); :func:`save_classifier` / :func:`load_classifier` keep it as
-  JSON plus safetensors.
+  and their batch forms), answering with :class:`FaultDecision`, :class:`Severity` and
+  :class:`SeverityEstimate`; :func:`save_classifier` / :func:`load_classifier` keep it
+  as one verified artefact file.
 - :class:`NeuralFaultClassifier`: the classifier level as a scikit-learn classifier.
 - :class:`FeedForward`, :func:`train_network`: one network and its deterministic
-  full-batch training.
+  full-batch training; :class:`Layout` names a classifier's networks.
 """
 
+import warnings as _warnings
+from typing import Any as _Any
+
+from ssme_detect.classify.answers import FaultDecision, Severity, SeverityEstimate
 from ssme_detect.classify.levels import (
-    NETWORK_NAMES,
+    Layout,
     TrainSettings,
     fit_classifier_level,
     fit_severity_level,
 )
 from ssme_detect.classify.networks import FeedForward
 from ssme_detect.classify.rules import (
-    FAULT_CLASSES,
-    VALVES,
+    NONE,
     combine,
     decide,
     extrapolation,
@@ -32,14 +37,15 @@ from ssme_detect.classify.rules import (
 from ssme_detect.classify.sklearn_api import NeuralFaultClassifier
 from ssme_detect.classify.store import load_classifier, save_classifier
 from ssme_detect.classify.training import TrainReport, input_scaling, train_network
-from ssme_detect.classify.two_level import SeverityEstimate, TwoLevelClassifier
+from ssme_detect.classify.two_level import TwoLevelClassifier
 
 __all__ = [
-    "FAULT_CLASSES",
-    "NETWORK_NAMES",
-    "VALVES",
+    "NONE",
+    "FaultDecision",
     "FeedForward",
+    "Layout",
     "NeuralFaultClassifier",
+    "Severity",
     "SeverityEstimate",
     "TrainReport",
     "TrainSettings",
@@ -56,3 +62,23 @@ __all__ = [
     "train_network",
     "weighted_severity",
 ]
+
+# The paper's names before 0.3 (deprecated, gone in 0.4).
+_PAPER_NAMES: dict[str, tuple[str, ...]] = {
+    "VALVES": ("opov", "fpov"),
+    "FAULT_CLASSES": ("opov", "fpov", "none"),
+    "NETWORK_NAMES": ("pc", "mr", "pc-opov", "pc-fpov", "mr-opov", "mr-fpov"),
+}
+
+
+def __getattr__(name: str) -> _Any:
+    if name in _PAPER_NAMES:
+        _warnings.warn(
+            f"ssme_detect.classify.{name} is deprecated (gone in 0.4): a classifier's "
+            "channels and faults are its own (TwoLevelClassifier.channels_, .faults_); the "
+            "paper's are in ssme_detect.ssme.classifier",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return _PAPER_NAMES[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -9,7 +9,7 @@ artefact format knows nothing of torch, and nothing is pickled.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, cast
 
@@ -44,7 +44,9 @@ def write_bundle(
     return write_artefact(path, schema, doc, {**to_arrays(tensors), **(arrays or {})})
 
 
-def read_bundle(path: str | Path, schema: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def read_bundle(
+    path: str | Path, schema: str | Sequence[str]
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """The verified document and arrays of an artefact :func:`write_bundle` wrote."""
     return read_artefact(path, schema)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -22,8 +22,10 @@ __all__ = [
     "check_device",
     "check_labels",
     "check_matrix",
+    "check_names",
     "check_severities",
     "check_window",
+    "check_windows",
 ]
 
 
@@ -118,17 +120,107 @@ def check_labels(name: str, value: Any, allowed: Sequence[str], *, n: int) -> np
 
 
 def check_severities(name: str, value: Any) -> tuple[float, ...]:
-    """Training severities in degrees: at least two, finite and strictly increasing."""
+    """Training severities (in the fault's own unit): two or more, finite, increasing."""
     try:
         out = tuple(float(v) for v in value)
     except (TypeError, ValueError):
         raise ConfigError(
-            f"{name} must be a sequence of at least two angles in degrees; got {describe(value)}"
+            f"{name} must be a sequence of at least two severities; got {describe(value)}"
         ) from None
     if len(out) < 2 or not all(math.isfinite(v) for v in out):
-        raise ConfigError(
-            f"{name} must hold at least two finite angles in degrees; got {describe(value)}"
-        )
+        raise ConfigError(f"{name} must hold at least two finite severities; got {describe(value)}")
     if any(b <= a for a, b in itertools.pairwise(out)):
         raise ConfigError(f"{name} must be strictly increasing; got {describe(value)}")
     return out
+
+
+def check_names(name: str, value: Any, *, forbidden: Sequence[str] = ()) -> tuple[str, ...]:
+    """``value`` as a tuple of one or more distinct non-empty strings, none in ``forbidden``."""
+    if isinstance(value, str):
+        raise ConfigError(f"{name} must be a sequence of names; got the string {value!r}")
+    try:
+        names = tuple(value)
+    except TypeError:
+        raise ConfigError(f"{name} must be a sequence of names; got {describe(value)}") from None
+    if not names:
+        raise ConfigError(f"{name} must hold at least one name; got none")
+    for n in names:
+        if not isinstance(n, str) or not n:
+            raise ConfigError(f"{name} must hold non-empty strings; got {describe(n)}")
+        if n in forbidden:
+            raise ConfigError(f"{name} must not use the reserved name {n!r}")
+    if len(set(names)) != len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        raise ConfigError(f"{name} must be distinct; {dup!r} appears twice")
+    return names
+
+
+def check_windows(
+    name: str,
+    value: Any,
+    channels: Sequence[str] | None,
+    n_inputs: int | None = None,
+    *,
+    single: bool = False,
+) -> tuple[tuple[str, ...], dict[str, np.ndarray]]:
+    """Residual windows of every channel, as ``(channels, {channel: (n, m) array})``.
+
+    ``value`` is a mapping ``{channel: windows}``, or (channels in order) a sequence of
+    per-channel arrays or one array ``(n, C, m)``; with ``single``, one window per
+    channel (``{channel: (m,)}``, a sequence, or ``(C, m)``). Channels of a mapping must
+    be exactly ``channels`` when given (any order); unnamed channels are called "0",
+    "1", ... unless ``channels`` names them. Every channel holds the same ``n`` windows
+    of ``n_inputs`` samples (any one width when None).
+    """
+    shape = f"({'' if single else 'n, '}m)"
+    if isinstance(value, Mapping):
+        given = tuple(str(k) for k in value)
+        if channels is not None and set(given) != set(channels):
+            raise DataError(f"{name} must hold the channels {list(channels)}; got {list(given)}")
+        names = tuple(channels) if channels is not None else given
+        parts = [value[c] for c in names]
+    else:
+        if isinstance(value, list | tuple):
+            stacked = list(value)
+        else:
+            try:
+                arr = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
+                arr = None
+            want = 2 if single else 3
+            if arr is None or arr.ndim != want:
+                raise DataError(
+                    f"{name} must map each channel to windows {shape}, or be an array "
+                    f"({'' if single else 'n, '}channels, m); got {describe(value)}"
+                )
+            stacked = [arr[c] if single else arr[:, c, :] for c in range(arr.shape[-2])]
+        names = (
+            tuple(channels) if channels is not None else tuple(str(i) for i in range(len(stacked)))
+        )
+        if len(stacked) != len(names):
+            raise DataError(
+                f"{name} must hold {len(names)} channels ({', '.join(names)}); got {len(stacked)}"
+            )
+        parts = stacked
+    if not names:
+        raise DataError(f"{name} must hold at least one channel; got none")
+    out: dict[str, np.ndarray] = {}
+    for c, part in zip(names, parts, strict=True):
+        label = f"{name}[{c!r}]"
+        if n_inputs is not None:
+            out[c] = check_window(label, part, n_inputs, single=single)
+        else:
+            out[c] = check_matrix(label, part)
+    first = out[names[0]]
+    for c in names[1:]:
+        if out[c].shape[0] != first.shape[0]:
+            raise DataError(
+                f"{name}[{c!r}] must hold as many windows as {name}[{names[0]!r}] "
+                f"({first.shape[0]}); got {out[c].shape[0]}"
+            )
+        if out[c].shape[1] != first.shape[1]:
+            raise DataError(
+                f"{name}[{c!r}] must have as many samples per window as {name}[{names[0]!r}] "
+                f"({first.shape[1]}); got {out[c].shape[1]}"
+            )
+    return names, out

@@ -1,34 +1,39 @@
 r"""From network activations to answers: fault type, class probabilities, severity.
 
+A classifier of :math:`K` fault classes :math:`v_1, \dots, v_K` has, per residual
+channel :math:`c`, a network whose outputs are activations :math:`a^c_v \in (0, 1)`, one
+per fault class. The paper (Duyar & Merrill 1992) has two channels (Pc and MR) and two
+classes (the stuck OPOV and FPOV); nothing below depends on those numbers.
+
 Classifier level
-    The Pc and MR networks each give activations :math:`(a_\mathrm{opov},
-    a_\mathrm{fpov})`. Their evidence is combined by averaging,
-    :math:`\bar a_v = (a_v^{P_c} + a_v^{MR}) / 2`, and the decision is
+    The channels' evidence is combined by averaging,
+    :math:`\bar a_v = \frac1C \sum_c a^c_v`, and the decision is
 
     .. math::
 
         \hat v = \begin{cases}
-            v & \text{if } \bar a_v \ge 0.5 \text{ and } \bar a_v > \bar a_{v'}, \\
-            \text{none} & \text{otherwise (no output reaches 0.5, or a tie)},
+            v & \text{if } \bar a_v \ge 0.5 \text{ and } \bar a_v > \bar a_{w}
+                \ \forall w \ne v, \\
+            \text{none} & \text{otherwise (no output reaches 0.5, or a tie)}.
         \end{cases}
 
-    with :math:`v'` the other valve. In the paper both networks activate the right node
-    (Figs. 6-7); averaging lets one confident network outvote a hesitant one, and the
-    single-network decisions are reported beside it so a disagreement stays visible.
+    In the paper both networks activate the right node (Figs. 6-7); averaging lets one
+    confident network outvote a hesitant one, and the single-network decisions are
+    reported beside it so a disagreement stays visible.
 
 Class probabilities
-    Reading each combined activation as the probability that its valve is stuck, and
+    Reading each combined activation as the probability that its fault is present, and
     allowing one fault at a time,
 
     .. math::
 
-        p_\mathrm{opov} \propto \bar a_o (1 - \bar a_f), \quad
-        p_\mathrm{fpov} \propto \bar a_f (1 - \bar a_o), \quad
-        p_\mathrm{none} \propto (1 - \bar a_o)(1 - \bar a_f),
+        p_v \propto \bar a_v \prod_{w \ne v} (1 - \bar a_w), \qquad
+        p_\mathrm{none} \propto \prod_w (1 - \bar a_w),
 
     normalised to sum to one. Their arg-max is the decision above (up to exact ties):
-    :math:`p_\mathrm{opov} > p_\mathrm{none} \iff \bar a_o > 0.5` and
-    :math:`p_\mathrm{opov} > p_\mathrm{fpov} \iff \bar a_o > \bar a_f`.
+    :math:`p_v > p_\mathrm{none} \iff \bar a_v > 0.5` and :math:`p_v > p_w \iff
+    \bar a_v > \bar a_w`, since :math:`p_v / p_w = \bar a_v (1 - \bar a_w) / (\bar a_w
+    (1 - \bar a_v))`.
 
 Severity level
     A severity network has one output per training severity :math:`s_i`; the estimate is
@@ -46,14 +51,18 @@ Severity level
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 
+from ssme_detect.core.errors import ConfigError, DataError, describe
 from ssme_detect.core.validate import check_in_range
 
 __all__ = [
     "EDGE_WEIGHT",
-    "FAULT_CLASSES",
-    "VALVES",
+    "NONE",
     "combine",
     "decide",
     "extrapolation",
@@ -61,34 +70,103 @@ __all__ = [
     "weighted_severity",
 ]
 
-#: The stuck-valve faults, in the order of the classifier-level outputs.
-VALVES: tuple[str, str] = ("opov", "fpov")
-#: Column order of :func:`fault_probabilities`.
-FAULT_CLASSES: tuple[str, str, str] = ("opov", "fpov", "none")
+#: The label of "no fault" in every answer.
+NONE = "none"
 #: Default weight on an extreme training severity that flags extrapolation.
 EDGE_WEIGHT = 0.9
 
-_EPS = 1e-12  # keeps the probabilities defined when both activations saturate at 1
+_EPS = 1e-12  # keeps the probabilities defined when activations saturate at 1
+
+# The paper's stuck valves: the fault names ``decide`` assumed before 0.3 (deprecated).
+_PAPER_VALVES = ("opov", "fpov")
+_DEPRECATED = {"VALVES": _PAPER_VALVES, "FAULT_CLASSES": (*_PAPER_VALVES, NONE)}
 
 
-def combine(a_pc: np.ndarray, a_mr: np.ndarray) -> np.ndarray:
-    r"""Combined classifier-level evidence :math:`\bar a = (a^{P_c} + a^{MR}) / 2`."""
-    return 0.5 * (np.asarray(a_pc, dtype=np.float64) + np.asarray(a_mr, dtype=np.float64))
+def __getattr__(name: str) -> Any:
+    if name in _DEPRECATED:
+        warnings.warn(
+            f"ssme_detect.classify.rules.{name} is deprecated and will be removed in 0.4: the "
+            "fault classes are the classifier's own (TwoLevelClassifier.faults_); the paper's "
+            "are ssme_detect.ssme.classifier.PAPER_SEVERITIES",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return _DEPRECATED[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def decide(a: np.ndarray) -> np.ndarray:
-    """Fault decision per row of activations ``(n, 2)`` [opov, fpov]: "opov", "fpov", "none"."""
+def combine(*activations: np.ndarray) -> np.ndarray:
+    r"""Combined classifier-level evidence :math:`\bar a = \frac1C \sum_c a^c`.
+
+    Parameters
+    ----------
+    *activations
+        One array of activations ``(n, K)`` per channel, all of one shape.
+    """
+    if not activations:
+        raise ConfigError("combine needs the activations of at least one channel; got none")
+    arrays = [np.asarray(a, dtype=np.float64) for a in activations]
+    if any(a.shape != arrays[0].shape for a in arrays):
+        raise DataError(
+            "combine needs activations of one shape per channel; got "
+            + ", ".join(str(a.shape) for a in arrays)
+        )
+    out: np.ndarray = np.mean(arrays, axis=0)
+    return out
+
+
+def _fault_names(faults: Sequence[str] | None, k: int) -> tuple[str, ...]:
+    if faults is None:
+        if k != len(_PAPER_VALVES):
+            raise ConfigError(f"faults must name the {k} fault classes (columns); got None")
+        warnings.warn(
+            "decide/fault_probabilities without faults= assume the paper's ('opov', 'fpov'); "
+            "pass faults= (this default goes in 0.4)",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+        return _PAPER_VALVES
+    names = tuple(faults)
+    if len(names) != k:
+        raise ConfigError(
+            f"faults must name the {k} columns of the activations; got {describe(faults)}"
+        )
+    return names
+
+
+def decide(a: np.ndarray, faults: Sequence[str] | None = None) -> np.ndarray:
+    """Fault decision per row of activations ``(n, K)``: one of ``faults``, or "none".
+
+    Parameters
+    ----------
+    a
+        Combined activations, one column per fault class.
+    faults
+        The ``K`` fault names, in column order.
+    """
     act = np.asarray(a, dtype=np.float64)
-    opov = (act[:, 0] >= 0.5) & (act[:, 0] > act[:, 1])
-    fpov = (act[:, 1] >= 0.5) & (act[:, 1] > act[:, 0])
-    return np.where(opov, "opov", np.where(fpov, "fpov", "none"))
+    names = _fault_names(faults, act.shape[1])
+    best = np.argmax(act, axis=1)
+    top = act[np.arange(act.shape[0]), best]
+    others = np.where(np.eye(act.shape[1], dtype=bool)[best], -np.inf, act)
+    unique = top > others.max(axis=1) if act.shape[1] > 1 else np.ones(act.shape[0], bool)
+    fault = (top >= 0.5) & unique
+    labels = np.asarray(names, dtype=object)[best]
+    out: np.ndarray = np.where(fault, labels, NONE).astype(str)
+    return out
 
 
-def fault_probabilities(a: np.ndarray) -> np.ndarray:
-    """Probabilities ``(n, 3)`` of [opov, fpov, none] from activations ``(n, 2)``."""
+def fault_probabilities(a: np.ndarray, faults: Sequence[str] | None = None) -> np.ndarray:
+    """Probabilities ``(n, K + 1)`` of [faults..., none] from activations ``(n, K)``.
+
+    ``faults`` only checks the column count (it names the columns of the answer).
+    """
     act = np.clip(np.asarray(a, dtype=np.float64), _EPS, 1.0 - _EPS)
-    ao, af = act[:, 0], act[:, 1]
-    p = np.stack([ao * (1.0 - af), af * (1.0 - ao), (1.0 - ao) * (1.0 - af)], axis=1)
+    _fault_names(faults, act.shape[1])
+    miss = 1.0 - act
+    k = act.shape[1]
+    columns = [act[:, v] * np.prod(np.delete(miss, v, axis=1), axis=1) for v in range(k)]
+    p = np.stack([*columns, np.prod(miss, axis=1)], axis=1)
     out: np.ndarray = p / p.sum(axis=1, keepdims=True)
     return out
 

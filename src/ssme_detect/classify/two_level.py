@@ -1,47 +1,53 @@
 r"""The two-level neural-network fault classifier of Duyar & Merrill (1992), Fig. 5.
 
-The classifier level says which valve is stuck; the severity level then says how badly,
-with the two networks trained for that valve (the other two stay dormant, as in the
-paper). See :mod:`~ssme_detect.classify.levels` for how each level is trained and
+The classifier level says which fault is present; the severity level then says how
+badly, with the networks trained for that fault (the others stay dormant, as in the
+paper). Residual windows of any number of channels and any fault classes with their
+training severities are accepted; the paper's classifier (Pc and MR windows, the stuck
+OPOV and FPOV) is :func:`ssme_detect.ssme.classifier.paper_classifier`. See
+:mod:`~ssme_detect.classify.levels` for how each level is trained and
 :mod:`~ssme_detect.classify.rules` for how activations become answers:
 
 .. math::
 
-    \bar a_v = \tfrac12 (a_v^{P_c} + a_v^{MR}), \qquad
-    \hat v = v \text{ if } \bar a_v \ge 0.5 \text{ and } \bar a_v > \bar a_{v'}
-    \text{ else none}, \qquad
+    \bar a_v = \frac1C \sum_c a_v^{c}, \qquad
+    \hat v = v \text{ if } \bar a_v \ge 0.5 \text{ and } \bar a_v > \bar a_{w}\
+    \forall w \ne v \text{ else none}, \qquad
     \hat s = \frac{\sum_i a_i s_i}{\sum_i a_i}.
 
 Examples
 --------
 .. code-block:: python
 
-    clf = TwoLevelClassifier(seed=0).fit(pc_windows, mr_windows, valve, severity)
-    answer = clf.classify(pc_window, mr_window)  # {"predicted": ..., "activations": ...}
-    if answer["predicted"] != "none":
-        clf.severity(pc_window, mr_window, answer["predicted"])  # {"pc": deg, "mr": deg, ...}
+    clf = TwoLevelClassifier({"leak": (1.0, 2.0, 4.0), "stuck": (10.0, 50.0)}, seed=0)
+    clf.fit({"flow": flow_windows, "level": level_windows}, fault, severity)
+    answer = clf.classify({"flow": one_flow_window, "level": one_level_window})
+    if answer.predicted != "none":
+        clf.severity({"flow": ..., "level": ...}, answer.predicted).estimates  # per channel
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from collections.abc import Mapping
 from typing import Any, Self
 
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from ssme_detect.classify._checks import check_count, check_severities, check_window
+from ssme_detect.classify._checks import check_count, check_severities, check_windows
+from ssme_detect.classify.answers import FaultDecision, Severity, SeverityEstimate
 from ssme_detect.classify.levels import (
-    CHANNELS,
-    NETWORK_NAMES,
+    Layout,
     TrainSettings,
+    check_training,
     fit_classifier_level,
     fit_severity_level,
 )
 from ssme_detect.classify.networks import FeedForward
 from ssme_detect.classify.rules import (
     EDGE_WEIGHT,
-    VALVES,
+    NONE,
     combine,
     decide,
     extrapolation,
@@ -49,64 +55,51 @@ from ssme_detect.classify.rules import (
     weighted_severity,
 )
 from ssme_detect.classify.training import EPOCHS, LEARNING_RATE, TOL, WEIGHT_DECAY, TrainReport
-from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.core.validate import check_in_range
 
-__all__ = ["SeverityEstimate", "TwoLevelClassifier"]
+__all__ = ["FaultDecision", "Severity", "SeverityEstimate", "TwoLevelClassifier"]
+
+# Before 0.3 the classifier was the paper's only: Pc and MR windows as two positional
+# arguments, the valves' severities as two parameters. Those forms still work, with a
+# DeprecationWarning, until 0.4.
+_PAPER_CHANNELS = ("pc", "mr")
+_PAPER_SEVERITIES = {"opov": (45.0, 47.0, 50.0), "fpov": (53.0, 57.0, 59.5)}
 
 
-@dataclass(frozen=True)
-class SeverityEstimate:
-    """Severity-level answer for a batch of ``n`` windows of one valve.
-
-    Attributes
-    ----------
-    valve
-        "opov" or "fpov": which pair of severity networks answered.
-    severities
-        The valve's training severities :math:`s_i` in degrees (output order).
-    pc, mr
-        Weighted severity estimates ``(n,)`` in degrees from the Pc and MR networks.
-    activations_pc, activations_mr
-        Output activations ``(n, K)``, one column per training severity.
-    extrapolation_pc, extrapolation_mr
-        ``(n,)`` flags: the estimate sits on an edge of the training range, so the true
-        severity may lie at or beyond it (see :func:`~ssme_detect.classify.rules.extrapolation`).
-    """
-
-    valve: str
-    severities: tuple[float, ...]
-    pc: np.ndarray
-    mr: np.ndarray
-    activations_pc: np.ndarray
-    activations_mr: np.ndarray
-    extrapolation_pc: np.ndarray
-    extrapolation_mr: np.ndarray
-
-    @property
-    def extrapolation(self) -> np.ndarray:
-        """``(n,)``: either network flags extrapolation."""
-        out: np.ndarray = self.extrapolation_pc | self.extrapolation_mr
-        return out
+def _warn_paper_form(what: str) -> None:
+    warnings.warn(
+        f"TwoLevelClassifier: {what} is the paper's form before 0.3 and is deprecated (gone "
+        "in 0.4); pass the windows as one mapping {channel: windows} and the faults' "
+        "severities as severities={fault: (s1, s2, ...)}, or use "
+        "ssme_detect.ssme.classifier.paper_classifier()",
+        DeprecationWarning,
+        stacklevel=3,
+    )
 
 
 class TwoLevelClassifier(BaseEstimator):
-    """Stuck-valve classifier: fault type from two networks, severity from two more.
+    """Fault type from one network per residual channel, severity from one per fault more.
 
     Parameters
     ----------
+    severities
+        The fault classes and their training severities, ``{fault: (s_1, ..., s_K)}``
+        (each strictly increasing, in the fault's own unit; one severity-network output
+        per value). The paper's: ``{"opov": (45, 47, 50), "fpov": (53, 57, 59.5)}`` deg.
+        "none" is reserved for windows without a fault.
+    channels
+        Names of the residual channels, in input order; None takes them from the
+        windows given to ``fit`` (a mapping's keys, or "0", "1", ... for an array).
     hidden
         Hidden sigmoid units of every network (paper: 20).
     seed
-        Seed of the whole fit; each of the six networks draws its own from it.
+        Seed of the whole fit; each network draws its own from it.
     epochs, lr, weight_decay, tol
         Training settings of every network (see
         :func:`~ssme_detect.classify.training.train_network`).
     device
         "cpu" or "cuda"; ConfigError at ``fit`` when CUDA is asked for but missing.
-    severities_opov, severities_fpov
-        Training severities (stuck angles, deg) of each valve, strictly increasing
-        (paper: 45, 47, 50 and 53, 57, 59.5); one severity-network output per angle.
     edge_weight
         Weight on an extreme training severity from which an estimate is flagged as a
         possible extrapolation, in [0.5, 1].
@@ -114,23 +107,31 @@ class TwoLevelClassifier(BaseEstimator):
         "one-hot" (the paper: windows at the training severities only) or
         "interpolated" (windows at any severity between them, with barycentric targets;
         see :mod:`~ssme_detect.classify.levels`).
+    severities_opov, severities_fpov
+        Deprecated (the paper's valves before 0.3): use ``severities``.
 
     Attributes
     ----------
+    channels_ : tuple[str, ...]
+        The residual channels.
+    faults_ : tuple[str, ...]
+        The fault classes, in the order of the classifier-level outputs.
+    severities_ : dict[str, tuple[float, ...]]
+        Training severities per fault.
     networks_ : dict[str, FeedForward]
-        The six trained networks: "pc", "mr" (classifier level) and "pc-opov",
-        "pc-fpov", "mr-opov", "mr-fpov" (severity level).
+        The trained networks: one per channel (classifier level, named as the channel)
+        and one per channel and fault, ``"<channel>-<fault>"`` (severity level).
     reports_ : dict[str, TrainReport]
         How the training of each network went.
-    severities_ : dict[str, tuple[float, ...]]
-        Training severities per valve.
     n_inputs_ : int
         Samples per residual window (paper: 200, 8 s at 0.04 s).
     """
 
     def __init__(
         self,
+        severities: Mapping[str, tuple[float, ...]] | None = None,
         *,
+        channels: tuple[str, ...] | None = None,
         hidden: int = 20,
         seed: int = 0,
         epochs: int = EPOCHS,
@@ -138,11 +139,13 @@ class TwoLevelClassifier(BaseEstimator):
         weight_decay: float = WEIGHT_DECAY,
         tol: float = TOL,
         device: str = "cpu",
-        severities_opov: tuple[float, ...] = (45.0, 47.0, 50.0),
-        severities_fpov: tuple[float, ...] = (53.0, 57.0, 59.5),
         edge_weight: float = EDGE_WEIGHT,
         severity_targets: str = "one-hot",
+        severities_opov: tuple[float, ...] | None = None,
+        severities_fpov: tuple[float, ...] | None = None,
     ) -> None:
+        self.severities = severities
+        self.channels = channels
         self.hidden = hidden
         self.seed = seed
         self.epochs = epochs
@@ -150,168 +153,193 @@ class TwoLevelClassifier(BaseEstimator):
         self.weight_decay = weight_decay
         self.tol = tol
         self.device = device
-        self.severities_opov = severities_opov
-        self.severities_fpov = severities_fpov
         self.edge_weight = edge_weight
         self.severity_targets = severity_targets
+        self.severities_opov = severities_opov
+        self.severities_fpov = severities_fpov
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, pc_windows: Any, mr_windows: Any, valve: Any, severity: Any) -> Self:
-        """Train the six networks.
+    def fit(self, windows: Any, fault: Any, severity: Any, *legacy: Any) -> Self:
+        """Train every network.
 
         Parameters
         ----------
-        pc_windows, mr_windows
-            Chamber-pressure and mixture-ratio residual windows, ``(n, n_inputs)`` each,
-            finite, row ``j`` of both from the same run and time span.
-        valve
-            ``n`` labels: "opov" or "fpov" (that valve stuck), or "none" (no fault;
-            used by the classifier level only, to learn to stay below 0.5).
+        windows
+            Residual windows per channel: a mapping ``{channel: (n, m)}`` or an array
+            ``(n, C, m)`` in ``channels`` order; finite, row ``j`` of every channel from
+            the same run and time span.
+        fault
+            ``n`` labels: a fault class of ``severities`` (that fault present), or
+            "none" (no fault; used by the classifier level only, to learn to stay
+            below 0.5).
         severity
-            ``n`` stuck angles in degrees: one of the valve's training severities for a
-            fault window, NaN for a "none" window.
+            ``n`` severities: one of the fault's training severities for a fault window
+            (inside their range with ``severity_targets="interpolated"``), NaN for a
+            "none" window.
 
         Returns
         -------
         TwoLevelClassifier
             ``self``, fitted.
         """
-        severities = self._severities()
+        if legacy:  # fit(pc_windows, mr_windows, valve, severity), before 0.3
+            _warn_paper_form("fit(pc_windows, mr_windows, valve, severity)")
+            windows, fault, severity = {"pc": windows, "mr": fault}, severity, legacy[0]
+        severities = self._severities(paper=bool(legacy))
         seed = check_count("seed", self.seed, minimum=0)
         check_in_range("edge_weight", self.edge_weight, 0.5, 1.0)
         settings = TrainSettings.of(self)
-        # severity level first: it checks every argument before any network is trained
+        channels, arrays, labels = check_training(windows, fault, self.channels, tuple(severities))
+        layout = Layout(channels, tuple(severities))
+        # severity level first: it checks the severities before any network is trained
         trained = fit_severity_level(
-            pc_windows,
-            mr_windows,
-            valve,
+            arrays,
+            labels,
             severity,
             severities,
+            layout,
             seed=seed,
             settings=settings,
             targets=self.severity_targets,
         )
-        trained |= fit_classifier_level(pc_windows, mr_windows, valve, seed=seed, settings=settings)
+        trained |= fit_classifier_level(arrays, labels, layout, seed=seed, settings=settings)
         self._set_fitted(
-            {name: trained[name][0] for name in NETWORK_NAMES},
-            {name: trained[name][1] for name in NETWORK_NAMES},
+            layout,
+            severities,
+            {name: trained[name][0] for name in layout.names},
+            {name: trained[name][1] for name in layout.names},
         )
         return self
 
     def _set_fitted(
-        self, networks: dict[str, FeedForward], reports: dict[str, TrainReport]
+        self,
+        layout: Layout,
+        severities: Mapping[str, tuple[float, ...]],
+        networks: dict[str, FeedForward],
+        reports: dict[str, TrainReport],
     ) -> None:
         """Install trained networks (from :meth:`fit` or a saved file)."""
+        self.channels_ = layout.channels
+        self.faults_ = layout.faults
+        self.severities_ = dict(severities)
         self.networks_ = networks
         self.reports_ = reports
-        self.severities_ = self._severities()
-        self.n_inputs_ = networks["pc"].n_inputs
+        self.n_inputs_ = networks[layout.channels[0]].n_inputs
 
     # --------------------------------------------------------------- batch forms
-    def predict_activations(self, pc_windows: Any, mr_windows: Any) -> dict[str, np.ndarray]:
-        """Classifier-level activations ``{"pc": (n, 2), "mr": (n, 2)}``, [OPOV, FPOV]."""
-        pc, mr = self._check_windows(pc_windows, mr_windows, single=False)
-        return {"pc": self.networks_["pc"].evaluate(pc), "mr": self.networks_["mr"].evaluate(mr)}
+    def predict_activations(self, windows: Any, *legacy: Any) -> dict[str, np.ndarray]:
+        """Classifier-level activations per channel, ``{channel: (n, K)}`` in ``faults_`` order."""
+        arrays = self._check_windows(windows, legacy, single=False)
+        return {c: self.networks_[c].evaluate(arrays[c]) for c in self.channels_}
 
-    def predict_proba(self, pc_windows: Any, mr_windows: Any) -> np.ndarray:
-        """Probabilities ``(n, 3)`` of [opov, fpov, none] (``rules.FAULT_CLASSES``)."""
-        a = self.predict_activations(pc_windows, mr_windows)
-        return fault_probabilities(combine(a["pc"], a["mr"]))
+    def predict_proba(self, windows: Any, *legacy: Any) -> np.ndarray:
+        """Probabilities ``(n, K + 1)`` of [``faults_``..., "none"] (``fault_probabilities``)."""
+        a = self.predict_activations(windows, *legacy)
+        return fault_probabilities(combine(*a.values()), self.faults_)
 
-    def predict(self, pc_windows: Any, mr_windows: Any) -> np.ndarray:
-        """Fault decision per window: "opov", "fpov" or "none" (``rules.decide``)."""
-        a = self.predict_activations(pc_windows, mr_windows)
-        return decide(combine(a["pc"], a["mr"]))
+    def predict(self, windows: Any, *legacy: Any) -> np.ndarray:
+        """Fault decision per window: one of ``faults_`` or "none" (``rules.decide``)."""
+        a = self.predict_activations(windows, *legacy)
+        return decide(combine(*a.values()), self.faults_)
 
-    def predict_severity(self, pc_windows: Any, mr_windows: Any, valve: str) -> SeverityEstimate:
-        """Severity estimates of windows of a stuck ``valve`` ("opov" or "fpov")."""
-        if not isinstance(valve, str) or valve not in VALVES:
-            raise ConfigError(f"valve must be 'opov' or 'fpov'; got {describe(valve)}")
-        windows = dict(zip(CHANNELS, self._check_windows(pc_windows, mr_windows), strict=True))
-        levels = self.severities_[valve]
-        act = {c: self.networks_[f"{c}-{valve}"].evaluate(windows[c]) for c in CHANNELS}
+    def predict_severity(self, windows: Any, fault: Any, *legacy: Any) -> SeverityEstimate:
+        """Severity estimates of windows of a present ``fault`` (one of ``faults_``)."""
+        if legacy:  # predict_severity(pc_windows, mr_windows, valve), before 0.3
+            arrays = self._check_windows(windows, (fault,), single=False)
+            fault = legacy[0]
+        else:
+            arrays = self._check_windows(windows, (), single=False)
+        self._check_fault(fault)
+        levels = self.severities_[fault]
+        act = {c: self.networks_[f"{c}-{fault}"].evaluate(arrays[c]) for c in self.channels_}
         return SeverityEstimate(
-            valve=valve,
+            fault=fault,
             severities=levels,
-            pc=weighted_severity(act["pc"], levels),
-            mr=weighted_severity(act["mr"], levels),
-            activations_pc=act["pc"],
-            activations_mr=act["mr"],
-            extrapolation_pc=extrapolation(act["pc"], self.edge_weight),
-            extrapolation_mr=extrapolation(act["mr"], self.edge_weight),
+            estimates={c: weighted_severity(a, levels) for c, a in act.items()},
+            activations=act,
+            extrapolation_by_channel={
+                c: extrapolation(a, self.edge_weight) for c, a in act.items()
+            },
         )
 
     # -------------------------------------------------------------- one window
-    def classify(self, pc_window: Any, mr_window: Any) -> dict[str, Any]:
-        """Fault type of one pair of residual windows ``(n_inputs,)``.
+    def classify(self, window: Any, *legacy: Any) -> FaultDecision:
+        """Fault type of one window per channel (``{channel: (m,)}`` or ``(C, m)``)."""
+        arrays = self._check_windows(window, legacy, single=True)
+        a = self.predict_activations(arrays)
+        both = combine(*a.values())
+        return FaultDecision(
+            predicted=str(decide(both, self.faults_)[0]),
+            faults=self.faults_,
+            activations={c: a[c][0] for c in self.channels_},
+            combined=both[0],
+            by_network={c: str(decide(a[c], self.faults_)[0]) for c in self.channels_},
+        )
 
-        Returns
-        -------
-        dict
-            ``"predicted"``: "opov", "fpov" or "none" (the rule of
-            :mod:`~ssme_detect.classify.rules`); ``"activations"``: ``{"pc": [a_opov,
-            a_fpov], "mr": [a_opov, a_fpov]}``; ``"combined"``: their mean;
-            ``"by_network"``: the decision each network alone would give.
-        """
-        pc, mr = self._check_windows(pc_window, mr_window, single=True)
-        a = self.predict_activations(pc, mr)
-        both = combine(a["pc"], a["mr"])
-        return {
-            "predicted": str(decide(both)[0]),
-            "activations": {c: a[c][0].tolist() for c in CHANNELS},
-            "combined": both[0].tolist(),
-            "by_network": {c: str(decide(a[c])[0]) for c in CHANNELS},
-        }
-
-    def severity(self, pc_window: Any, mr_window: Any, valve: str) -> dict[str, Any]:
-        """Severity of one pair of residual windows of a stuck ``valve``.
-
-        Returns
-        -------
-        dict
-            ``"pc"``, ``"mr"``: weighted estimates in degrees; ``"activations"``:
-            ``{"pc": [...], "mr": [...]}`` over ``"severities"``; ``"extrapolation"``:
-            True when either estimate sits on an edge of the training range (the true
-            severity may lie beyond it; the estimate is not clamped or changed), with
-            ``"extrapolation_by_network"`` saying which.
-        """
-        pc, mr = self._check_windows(pc_window, mr_window, single=True)
-        est = self.predict_severity(pc, mr, valve)
-        return {
-            "valve": est.valve,
-            "pc": float(est.pc[0]),
-            "mr": float(est.mr[0]),
-            "severities": list(est.severities),
-            "activations": {
-                "pc": est.activations_pc[0].tolist(),
-                "mr": est.activations_mr[0].tolist(),
-            },
-            "extrapolation": bool(est.extrapolation[0]),
-            "extrapolation_by_network": {
-                "pc": bool(est.extrapolation_pc[0]),
-                "mr": bool(est.extrapolation_mr[0]),
-            },
-        }
+    def severity(self, window: Any, fault: Any, *legacy: Any) -> Severity:
+        """Severity of one window per channel of a present ``fault``."""
+        if legacy:  # severity(pc_window, mr_window, valve), before 0.3
+            arrays = self._check_windows(window, (fault,), single=True)
+            fault = legacy[0]
+        else:
+            arrays = self._check_windows(window, (), single=True)
+        return self.predict_severity(arrays, fault).row(0)
 
     # ----------------------------------------------------------------- helpers
-    def _severities(self) -> dict[str, tuple[float, ...]]:
+    def _severities(self, *, paper: bool = False) -> dict[str, tuple[float, ...]]:
+        old = {"opov": self.severities_opov, "fpov": self.severities_fpov}
+        given = {k: v for k, v in old.items() if v is not None}
+        if self.severities is not None:
+            if given:
+                raise ConfigError(
+                    "severities and the deprecated severities_opov/severities_fpov cannot be "
+                    f"given together; got both (severities={describe(self.severities)})"
+                )
+            if not isinstance(self.severities, Mapping) or not self.severities:
+                raise ConfigError(
+                    "severities must map each fault class to its training severities, "
+                    f"{{fault: (s1, s2, ...)}}; got {describe(self.severities)}"
+                )
+            out = {}
+            for k, v in self.severities.items():
+                if not isinstance(k, str) or not k or k == NONE:
+                    raise ConfigError(
+                        f"severities: a fault class must be a non-empty name other than "
+                        f"'none'; got {describe(k)}"
+                    )
+                out[k] = check_severities(f"severities[{k!r}]", v)
+            return out
+        if not (paper or given):
+            raise ConfigError(
+                "severities must be given: the fault classes and their training severities, "
+                "{fault: (s1, s2, ...)}; got None"
+            )
+        if given:
+            _warn_paper_form("severities_opov / severities_fpov")
         return {
-            "opov": check_severities("severities_opov", self.severities_opov),
-            "fpov": check_severities("severities_fpov", self.severities_fpov),
+            v: check_severities(f"severities_{v}", old[v] if old[v] is not None else default)
+            for v, default in _PAPER_SEVERITIES.items()
         }
 
+    def _check_fault(self, fault: Any) -> None:
+        if not isinstance(fault, str) or fault not in self.faults_:
+            raise ConfigError(
+                f"fault must be one of {', '.join(map(repr, self.faults_))}; got {describe(fault)}"
+            )
+
     def _check_windows(
-        self, pc_windows: Any, mr_windows: Any, *, single: bool = False
-    ) -> tuple[np.ndarray, np.ndarray]:
+        self, windows: Any, legacy: tuple[Any, ...], *, single: bool
+    ) -> dict[str, np.ndarray]:
         if not hasattr(self, "networks_"):
             raise ConfigError(f"this {type(self).__name__} is not fitted yet; call fit first")
-        n = self.n_inputs_
-        pre = "" if single else "s"
-        pc = check_window(f"pc_window{pre}", pc_windows, n, single=single)
-        mr = check_window(f"mr_window{pre}", mr_windows, n, single=single)
-        if mr.shape[0] != pc.shape[0]:
-            raise DataError(
-                f"mr_windows must hold as many windows as pc_windows ({pc.shape[0]}); "
-                f"got {mr.shape[0]}"
-            )
-        return pc, mr
+        name = "window" if single else "windows"
+        if legacy:  # (pc_window(s), mr_window(s)), before 0.3
+            if len(legacy) != 1 or self.channels_ != _PAPER_CHANNELS:
+                raise ConfigError(
+                    f"{name} must be one mapping {{channel: {name}}} of the channels "
+                    f"{list(self.channels_)}; got {1 + len(legacy)} positional arrays"
+                )
+            _warn_paper_form("passing the Pc and MR windows as two arguments")
+            windows = {"pc": windows, "mr": legacy[0]}
+        _, arrays = check_windows(name, windows, self.channels_, self.n_inputs_, single=single)
+        return arrays

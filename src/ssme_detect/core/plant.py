@@ -2,11 +2,13 @@
 
 Identification takes a :class:`Plant` (:func:`ssme_detect.workflow.identify_plant` runs its
 experiments on it; :func:`~ssme_detect.workflow.identify_records` takes records of any plant
-instead); the SSME engine is one (:class:`~ssme_detect.engine.plant.SSMEPlant`). The benchmark
-and the sim-to-real gap tool are still built around the SSME's campaign and simulators. A
-plant has named
-inputs and outputs with units, a sample interval, and a ``simulate`` method that maps
-an input array to an output array, time-first:
+instead), and the sim-to-real gap tool re-runs one as its simulator
+(:func:`~ssme_detect.gap.diagnosis.diagnose_gap` with ``simulator=plant``; ``ssme-detect gap
+--model plant:FILE`` for a saved model). The SSME engine is a plant
+(:class:`~ssme_detect.engine.plant.SSMEPlant`), and so is a model identified from records
+(:class:`~ssme_detect.workflow.model.PlantModel`). The benchmark's campaign is still the
+SSME's. A plant has named inputs and outputs with units, a sample interval, and a
+``simulate`` method that maps an input array to an output array, time-first:
 
 * one run: ``u`` of shape ``(n_samples, n_inputs)`` -> ``y`` ``(n_samples, n_outputs)``;
 * a batch: ``(n_runs, n_samples, n_inputs)`` -> ``(n_runs, n_samples, n_outputs)``.

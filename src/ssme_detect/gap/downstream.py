@@ -70,7 +70,6 @@ def downstream_study(
     notes). Returns the diagnosis' answer, the detector's false-alarm probability per
     sample (design ``alpha``) and the classifier's valve accuracy and severity MAE
     [deg], before and after."""
-    from ssme_detect.classify import TwoLevelClassifier
     from ssme_detect.core.intake import RealRuns
     from ssme_detect.detect import NPThreshold
     from ssme_detect.engine import simulate
@@ -78,6 +77,7 @@ def downstream_study(
     from ssme_detect.gap.diagnosis import diagnose_gap
     from ssme_detect.gap.simulators import EngineSimulator
     from ssme_detect.residuals.generators import StateSpaceModel
+    from ssme_detect.ssme.classifier import PAPER_VALVES, paper_classifier, paper_windows
     from ssme_detect.ssme.engine_residuals import default_linked_model, schedule_of
     from ssme_detect.ssme.reproduce import interpolated_faults, stuck_test_faults
 
@@ -150,16 +150,16 @@ def downstream_study(
         det = NPThreshold.from_samples(np.stack([d_pc, d_mr], axis=-1), alpha)
         far = float(det.run(np.stack([ff_pc, ff_mr], axis=-1)).alarm.mean())
         tr_pc, tr_mr = windows(simulated(list(train), len(train), corrected))
-        clf = TwoLevelClassifier(seed=seed, severity_targets="interpolated")
-        clf.fit(tr_pc, tr_mr, valves, sev)
-        pred = clf.predict(t_pc, t_mr)
+        clf = paper_classifier(seed=seed, severity_targets="interpolated")
+        clf.fit(paper_windows(tr_pc, tr_mr), valves, sev)
+        pred = clf.predict(paper_windows(t_pc, t_mr))
         ok = pred == t_valve
         err = []
-        for v in ("opov", "fpov"):
+        for v in PAPER_VALVES:
             sel = ok & (t_valve == v)
             if sel.any():
-                e = clf.predict_severity(t_pc[sel], t_mr[sel], v)
-                err += list(np.abs(0.5 * (e.pc + e.mr) - t_sev[sel]))
+                e = clf.predict_severity(paper_windows(t_pc[sel], t_mr[sel]), v)
+                err += list(np.abs(e.mean - t_sev[sel]))
         out[tag] = {
             "false_alarm_per_sample": far,
             "classifier_accuracy": float(ok.mean()),

@@ -38,6 +38,7 @@ from ssme_detect.engine import parse_faults
 from ssme_detect.engine.channels import SAMPLE_INTERVAL_S
 from ssme_detect.engine.simulate import Scenario, simulate_batch
 from ssme_detect.ident.linked import LinkedModel
+from ssme_detect.ssme.classifier import PAPER_CHANNELS, paper_classifier, paper_windows
 from ssme_detect.ssme.engine_residuals import default_linked_model, engine_residuals
 
 __all__ = [
@@ -158,8 +159,8 @@ def _train_paper(
     linked: LinkedModel, seed: int
 ) -> tuple[TwoLevelClassifier, np.ndarray, np.ndarray]:
     pc, mr = fault_windows(linked, TRAINING)
-    clf = TwoLevelClassifier(seed=seed).fit(
-        pc, mr, [v for v, _ in TRAINING], [s for _, s in TRAINING]
+    clf = paper_classifier(seed=seed).fit(
+        paper_windows(pc, mr), [v for v, _ in TRAINING], [s for _, s in TRAINING]
     )
     return clf, pc, mr
 
@@ -180,8 +181,8 @@ def interpolated_training_set(
 
 def _train_interpolated(linked: LinkedModel, s: PaperSettings) -> TwoLevelClassifier:
     faults, pc, mr = interpolated_training_set(linked, s)
-    return TwoLevelClassifier(seed=s.seed, severity_targets="interpolated").fit(
-        pc, mr, [v for v, _ in faults], [sev for _, sev in faults]
+    return paper_classifier(seed=s.seed, severity_targets="interpolated").fit(
+        paper_windows(pc, mr), [v for v, _ in faults], [sev for _, sev in faults]
     )
 
 
@@ -216,22 +217,23 @@ def reproduce(
     interp = _train_interpolated(linked, s)
     say("the two tests")
     pc_test, mr_test = fault_windows(linked, s.tests, noise=s.test_noise, seed=1000 + s.seed)
-    tests = []
+    tests: list[dict[str, Any]] = []
     for i, (valve, sev) in enumerate(s.tests):
-        c = paper.classify(pc_test[i], mr_test[i])
-        sp = paper.severity(pc_test[i], mr_test[i], valve)
-        si = interp.severity(pc_test[i], mr_test[i], valve)
+        window = paper_windows(pc_test[i], mr_test[i])
+        c = paper.classify(window)
+        sp = paper.severity(window, valve)
+        si = interp.severity(window, valve)
         tests.append(
             {
                 "fault": _spec(valve, sev),
-                "predicted": c["predicted"],
-                "classifier": {k: [float(a) for a in c["activations"][k]] for k in ("pc", "mr")},
-                "severity_deg": {"pc": float(si["pc"]), "mr": float(si["mr"])},
-                "severity_deg_paper_training": {"pc": float(sp["pc"]), "mr": float(sp["mr"])},
+                "predicted": c.predicted,
+                "classifier": {k: [float(a) for a in c.activations[k]] for k in PAPER_CHANNELS},
+                "severity_deg": {k: si.estimates[k] for k in PAPER_CHANNELS},
+                "severity_deg_paper_training": {k: sp.estimates[k] for k in PAPER_CHANNELS},
                 "severity_activations_paper_training": {
-                    k: [float(a) for a in sp["activations"][k]] for k in ("pc", "mr")
+                    k: [float(a) for a in sp.activations[k]] for k in PAPER_CHANNELS
                 },
-                "extrapolation": bool(si["extrapolation"]),
+                "extrapolation": si.extrapolation,
             }
         )
     t = np.arange(pc_train.shape[1]) * SAMPLE_INTERVAL_S
