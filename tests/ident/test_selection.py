@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -46,8 +47,18 @@ def test_greedy_search_finds_the_indices_of_a_22_output_plant() -> None:
     sel = select_indices(u, y, max_index=3)
     assert sel.search == "greedy"
     assert sel.best == idx
-    # four steps (all ones, then one raise per true 2, then none helps), each <= 22 tuples
-    assert len(sel.scores) <= 1 + 4 * 22
+    # The forward search scores all ones, then at every step each raise of one index still
+    # below max_index that is admissible, moves to the best and stops when none is better. A
+    # raise at step s has index sum 22 + s, so no tuple is scored twice. Three steps reach
+    # idx (one per true 2) and a fourth finds nothing better; no index is at max_index = 3
+    # before that fourth step, and 1500 samples admit every tuple with indices <= 3 here, so
+    # each step scores all 22 raises: exactly 1 + 4 * 22 tuples, 22 of index sum 23, 24, 25
+    # and 26 each, the last 22 the raises of idx.
+    assert not sel.rejected
+    assert len(sel.scores) == 1 + 4 * 22
+    assert Counter(sum(c) for c in sel.scores) == {22: 1, 23: 22, 24: 22, 25: 22, 26: 22}
+    last = {(*idx[:i], idx[i] + 1, *idx[i + 1 :]) for i in range(22)}
+    assert {c for c in sel.scores if sum(c) == 26} == last
     assert sel.scores[idx] == min(sel.scores.values())
 
 

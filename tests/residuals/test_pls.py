@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.stats import chi2, norm
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from ssme_detect.core.errors import ConfigError
@@ -31,10 +32,26 @@ def test_the_whitened_errors_of_fresh_normal_data_alarm_at_the_design_rate() -> 
     pls = PLSResidual(n_components=8, lags=1).fit(*_plant(20_000, rng))
     u, y = _plant(20_000, rng)
     r = pls.residual(u, y)
-    # unit covariance: sd of a sample variance of N(0, 1) over 20,000 is 0.01
-    np.testing.assert_allclose(np.cov(r.T), np.eye(6), atol=5 * np.sqrt(2 / 20_000) + 0.02)
+    # With all 8 components PLS is least squares on the 8 regressors and a mean (q = 9).
+    # On fresh data r has covariance I + D: S is a Wishart(n - q) / (n - 1) of the errors, so
+    # to first order D = -(the whitened S - I), with entry variances 2 / (n - q) on the
+    # diagonal and 1 / (n - q) off it; the coefficients' error adds O(q / n) to the
+    # covariance, second order. np.cov of the n fresh samples adds 2 / (n - 1) and
+    # 1 / (n - 1). The 21 distinct entries are checked together, family-wise false failure
+    # 1e-4 (two-sided Bonferroni).
+    n, q = 20_000, 9
+    var = 1 / (n - q) + 1 / (n - 1)
+    sd = np.where(np.eye(6, dtype=bool), np.sqrt(2 * var), np.sqrt(var))
+    assert np.all(np.abs(np.cov(r.T) - np.eye(6)) <= norm.isf(1e-4 / (2 * 21)) * sd)
+    # The false-alarm rate of a chi-square test at 1 %: the binomial error of the n fresh
+    # samples and the fit's, which to first order moves the rate by c f_6(c) tr(D) / 6
+    # (sd c f_6(c) sqrt(2 / (6 (n - q))); tests/residuals/test_pca.py::_fit_sd has the
+    # derivation; in a seeded 600-fit Monte-Carlo of this pipeline, not run here, the
+    # replicates' sd was 8 % below the first-order sd and their bias 0.1 of it).
     alarms = NPThreshold(np.eye(6), 0.01).run(r).alarm.reshape(-1).mean()
-    assert abs(alarms - 0.01) <= 4 * np.sqrt(0.01 * 0.99 / 20_000) + 0.002  # + fit error
+    c = float(chi2.ppf(0.99, 6))
+    fit_sd = c * float(chi2.pdf(c, 6)) * np.sqrt(2 / (6 * (n - q)))
+    assert abs(alarms - 0.01) <= norm.isf(1e-4 / 2) * np.hypot(np.sqrt(0.01 * 0.99 / n), fit_sd)
     # without the lag the regression misses the dynamics: its errors are larger
     static = PLSResidual(n_components=4).fit(*_plant(20_000, np.random.default_rng(4)))
     err_static = np.mean((y - static.predict(u)) ** 2)
