@@ -98,7 +98,8 @@ class PCAResidual(TransformerMixin, BaseEstimator):
         sd = x.std(axis=0, ddof=1)
         self.scale_ = np.where(sd > 0, sd, 1.0)
         z = (x - self.mean_) / self.scale_
-        _, s, vt = np.linalg.svd(z, full_matrices=True)
+        # the full V (p x p) is needed; the full U (n x n, 3.2 GB at n = 20,000) only when n < p
+        _, s, vt = np.linalg.svd(z, full_matrices=x.shape[0] < p)
         var = np.zeros(p)
         var[: s.size] = s**2 / (x.shape[0] - 1)
         self.components_ = vt.T
