@@ -10,6 +10,7 @@ user's data folder would hold them, and runs the three commands of the tutorial:
     ssme-detect calibrate --model model.sdm --data DIR/normal --detector chi2 --rate 0.01 \
         --per sample --out chi2.sdm
     ssme-detect detect    --model model.sdm --detector chi2.sdm --data DIR/test --json test.json
+    ssme-detect gap       --real DIR/gap --model plant:model.sdm --json gap.json --report gap
 
 It prints the figures the tutorial quotes and writes them to ``--json``. Run it as
 ``python scripts/own_plant_tutorial.py --data ../shared/data/silverbox --out build/tutorial``.
@@ -18,6 +19,8 @@ It prints the figures the tutorial quotes and writes them to ``--json``. Run it 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import sys
 from pathlib import Path
@@ -31,8 +34,13 @@ MULTISINE_START = 40_650
 N_MULTISINE = 10
 
 
+GAP_PIECES = 6  # the gap step's runs: pieces of the arrow test, spread along it ...
+GAP_LENGTH = 2000  # ... of 2,000 samples (3.3 s) each, so its amplitude differs between runs
+
+
 def write_runs(data: Path, out: Path) -> dict[str, list[str]]:
-    """The user's data folders: train (4 multisines), normal (3), test (3), arrow (1)."""
+    """The user's data folders: train (4 multisines), normal (3), test (3), arrow (1), and
+    gap (the arrow in 6 pieces)."""
     raw = pd.read_csv(data / "SNLS80mV.csv", usecols=["V1", "V2"])
     u = raw["V1"].to_numpy(dtype=np.float64)
     y = raw["V2"].to_numpy(dtype=np.float64)
@@ -47,6 +55,10 @@ def write_runs(data: Path, out: Path) -> dict[str, list[str]]:
         "test": [f"multisine{k}" for k in range(7, 10)],
         "arrow": ["arrow"],
     }
+    starts = np.linspace(0, ARROW_END - GAP_LENGTH, GAP_PIECES).astype(int)
+    for i, start in enumerate(starts):
+        pieces[f"arrow{i}"] = (int(start), int(start) + GAP_LENGTH)
+    groups["gap"] = [f"arrow{i}" for i in range(GAP_PIECES)]
     for folder, names in groups.items():
         (out / folder).mkdir(parents=True, exist_ok=True)
         for name in names:
@@ -174,6 +186,28 @@ def run(data: Path, out: Path) -> dict[str, object]:
                 entry["alarm_fraction_by_quarter"] = [round(float(q), 4) for q in quarters]
             res[folder] = entry
         figures[name] = res
+    with contextlib.redirect_stdout(io.StringIO()):  # its report goes to gap-report/gap.md
+        cli(
+            "gap",
+            "--real",
+            str(out / "gap"),
+            "--model",
+            f"plant:{model}",
+            "--json",
+            str(out / "gap.json"),
+            "--report",
+            str(out / "gap-report"),
+        )
+    gap = json.loads((out / "gap.json").read_text())
+    where = gap["where"]
+    bins = where["regions"]["displacement_v"]
+    figures["gap"] = {
+        "verdict": gap["verdict"],
+        "heldout_runs": gap["heldout_runs"],
+        "nrmse": where["channels"]["displacement_v"],
+        "nrmse_by_level_quartile": [round(b["nrmse"][0], 4) for b in bins],
+        "best": {k: gap["ranking"][0][k] for k in ("effect", "channel", "shrink_ratio")},
+    }
     return figures
 
 

@@ -81,3 +81,11 @@ def test_the_whole_tutorial(tmp_path: Path) -> None:
         quarters = fig[name]["arrow"]["alarm_fraction_by_quarter"]
         assert quarters == sorted(quarters)  # more alarms as the amplitude grows
         assert quarters[-1] > 5 * 0.01
+    # the gap tool on the arrow pieces: the linear model's error is largest at large
+    # |displacement| (the README's hardening spring), both signs; none of the named effects
+    # is a cubic stiffness, so the honest verdict is "unexplained", not a wrong name
+    gap = fig["gap"]
+    low, inner_lo, inner_hi, high = gap["nrmse_by_level_quartile"]
+    assert min(low, high) > 1.5 * max(inner_lo, inner_hi)
+    assert gap["verdict"] == "unexplained"
+    assert gap["best"]["shrink_ratio"] < 1.1  # no candidate shrinks the held-out error

@@ -13,6 +13,30 @@ from ssme_detect.core.errors import ConfigError, DataError, describe
 from ssme_detect.engine.channels import SAMPLE_INTERVAL_S
 
 
+def _channel_defaults(
+    model: str | None,
+    path: Path | None,
+    inputs: str | None,
+    outputs: str | None,
+    dt: float | None,
+) -> tuple[str, str, float]:
+    """--inputs, --outputs and --dt as given, else a plant model's, else the SSME's."""
+    if model is not None and model.startswith("plant:") and path is not None:
+        from ssme_detect.workflow.model import load_plant_model
+
+        pm = load_plant_model(path, name="--model")
+        return (
+            ",".join(pm.inputs) if inputs is None else inputs,
+            ",".join(pm.outputs) if outputs is None else outputs,
+            pm.dt if dt is None else dt,
+        )
+    return (
+        "opov_cmd_deg,fpov_cmd_deg" if inputs is None else inputs,
+        "pc_psia,mr,s_hpft_rpm,s_hpot_rpm" if outputs is None else outputs,
+        SAMPLE_INTERVAL_S if dt is None else dt,
+    )
+
+
 @app.command()
 def gap(
     real: Annotated[
@@ -20,14 +44,26 @@ def gap(
     ],
     sim: Annotated[Path | None, typer.Option(help="Paired simulated runs (same layout).")] = None,
     model: Annotated[
-        str | None, typer.Option(help="A model to re-run: 'engine' or 'linked:PATH'.")
+        str | None,
+        typer.Option(
+            help="A model to re-run: 'engine', 'linked:PATH', or 'plant:PATH' (a model of any "
+            "plant from `identify --data`)."
+        ),
     ] = None,
-    inputs: Annotated[str, typer.Option(help="Input columns, comma-separated.")] = (
-        "opov_cmd_deg,fpov_cmd_deg"
-    ),
-    outputs: Annotated[str, typer.Option(help="Output columns, comma-separated.")] = (
-        "pc_psia,mr,s_hpft_rpm,s_hpot_rpm"
-    ),
+    inputs: Annotated[
+        str | None,
+        typer.Option(
+            help="Input columns, comma-separated [default: a plant model's inputs, else the "
+            "SSME's opov_cmd_deg,fpov_cmd_deg]."
+        ),
+    ] = None,
+    outputs: Annotated[
+        str | None,
+        typer.Option(
+            help="Output columns, comma-separated [default: a plant model's outputs, else "
+            "the SSME's pc_psia,mr,s_hpft_rpm,s_hpot_rpm]."
+        ),
+    ] = None,
     rename: Annotated[str | None, typer.Option(help="FILE_NAME=NAME,... column renames.")] = None,
     units: Annotated[
         str | None, typer.Option(help="COLUMN=FILE_UNIT:MODEL_UNIT,... e.g. pc_psia=kPa:psia.")
@@ -35,7 +71,13 @@ def gap(
     time_unit: Annotated[
         str, typer.Option(help="Unit of the files' t_s column: s, ms, us or min.")
     ] = "s",
-    dt: Annotated[float, typer.Option(help="The model's sample interval [s].")] = SAMPLE_INTERVAL_S,
+    dt: Annotated[
+        float | None,
+        typer.Option(
+            help="The model's sample interval [s] [default: a plant model's, else the SSME's "
+            f"{SAMPLE_INTERVAL_S:g}]."
+        ),
+    ] = None,
     region: Annotated[str | None, typer.Option(help="Output whose bins define regions.")] = None,
     max_leftover: Annotated[
         float,
@@ -63,10 +105,19 @@ def gap(
 
     if (sim is None) == (model is None):
         raise ConfigError("give exactly one of --sim (paired runs) or --model (a model to re-run)")
-    if model is not None and model != "engine" and not model.startswith("linked:"):
-        raise ConfigError(f"--model must be 'engine' or 'linked:PATH'; got {describe(model)}")
+    if model is not None and not (
+        model == "engine" or model.startswith("linked:") or model.startswith("plant:")
+    ):
+        raise ConfigError(
+            f"--model must be 'engine', 'linked:PATH' or 'plant:PATH'; got {describe(model)}"
+        )
     if not 0 < max_leftover <= 1:  # before reading anything
         raise ConfigError(f"--max-leftover must be in (0, 1]; got {max_leftover:g}")
+    model_path = Path(model.split(":", 1)[1]) if model and model != "engine" else None
+    if model_path is not None and not model_path.is_file():
+        why = "is not a file" if model_path.exists() else "does not exist"
+        raise ConfigError(f"--model {model!r}: {str(model_path)!r} {why}")
+    inputs, outputs, dt = _channel_defaults(model, model_path, inputs, outputs, dt)
     if not dt > 0 or dt != dt:
         raise ConfigError(f"--dt must be a sample interval > 0 s; got {dt:g}")
     if time_unit not in TIME_UNITS:
@@ -114,11 +165,7 @@ def gap(
         raise ConfigError(
             "give the time column's unit once: --time-unit or --units t_s=..., not both"
         )
-    linked_path = Path(model.removeprefix("linked:")) if model and model != "engine" else None
-    if linked_path is not None and not linked_path.is_file():
-        why = "is not a file" if linked_path.exists() else "does not exist"
-        raise ConfigError(f"--model {model!r}: {str(linked_path)!r} {why}")
-    in_paths = {"--real": real, "--sim": sim, "--model": linked_path}
+    in_paths = {"--real": real, "--sim": sim, "--model": model_path}
     with session(quiet, files={"--json": json_path}, folders={"--report": report}, inputs=in_paths):
         stage(f"reading the real runs ({real})")
         real_runs = read_runs(

@@ -18,13 +18,14 @@ downstream study of the detector and the classifier (:mod:`~ssme_detect.gap.down
 from ssme_detect.core.intake import RealRuns, read_runs, resample
 from ssme_detect.core.units import UNITS, convert
 from ssme_detect.gap.align import Alignment, align_runs, estimate_lag
-from ssme_detect.gap.diagnosis import GapResult, diagnose_gap
+from ssme_detect.gap.diagnosis import GapResult, GapWhere, diagnose_gap
 from ssme_detect.gap.trials import gap_trials
 
 __all__ = [
     "UNITS",
     "Alignment",
     "GapResult",
+    "GapWhere",
     "RealRuns",
     "align_runs",
     "convert",

@@ -19,20 +19,22 @@ inputs, :mod:`~ssme_detect.gap.align`) or a simulator it can re-run
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
 from ssme_detect.core.errors import ConfigError, DataError, describe
 from ssme_detect.core.intake import RealRuns
+from ssme_detect.core.plant import Plant
 from ssme_detect.gap.align import align_runs, run_length
 from ssme_detect.gap.attribution import attribute
 from ssme_detect.gap.candidate import candidates
 from ssme_detect.gap.how_much import how_much
 from ssme_detect.gap.model_error import ModelErrorModel, fit_model_error
-from ssme_detect.gap.simulators import Simulator
+from ssme_detect.gap.simulators import Simulator, plant_simulator
 from ssme_detect.gap.verdict import Attribution
 from ssme_detect.gap.where import (
     band_coherence,
@@ -42,7 +44,7 @@ from ssme_detect.gap.where import (
     segment_nrmse,
 )
 
-__all__ = ["BANDS_HZ", "GapResult", "diagnose_gap"]
+__all__ = ["BANDS_HZ", "GapResult", "GapWhere", "diagnose_gap"]
 
 #: Fewest valid samples in the longest run (25 correlation lags, 25 FIR taps, and more).
 MIN_SAMPLES = 76
@@ -50,11 +52,62 @@ MIN_SAMPLES = 76
 BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 0.3), (0.3, 1.0), (1.0, 3.0), (3.0, 12.5))
 
 
+@dataclass(frozen=True)
+class GapWhere:
+    """Where the gap lies (the first part of :func:`diagnose_gap`'s answer).
+
+    Attributes
+    ----------
+    alignment
+        How the runs were paired: the lag per run [s] (0 for a re-simulated model), and for
+        paired files the input correlation, whether the lag was dated and the lengths.
+    channels
+        NRMSE of the simulator per output channel, all runs.
+    worst_channel
+        The output of the largest NRMSE.
+    segments
+        The runs cut into steady and transient segments, with the NRMSE of each kind
+        (:func:`~ssme_detect.gap.where.segment_nrmse`).
+    regions
+        Per output that defines the operating regions, its quantile bins with the NRMSE
+        in each (:func:`~ssme_detect.gap.where.region_nrmse`).
+    coherence
+        Coherence of the error with each input, per frequency band.
+    model_error
+        The FIR model-error model: share of the error it explains per output and the
+        frequencies where it is significant, per output/input pair.
+    whiteness
+        Auto- and cross-correlations of the error (:func:`~ssme_detect.gap.where.correlations`).
+    """
+
+    alignment: dict[str, Any]
+    channels: dict[str, float]
+    worst_channel: str
+    segments: dict[str, Any]
+    regions: dict[str, list[dict[str, Any]]]
+    coherence: dict[str, Any]
+    model_error: dict[str, Any]
+    whiteness: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``where`` block of the gap's JSON."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def __getitem__(self, key: str) -> Any:
+        warnings.warn(
+            f"GapResult.where[{key!r}]: where is a GapWhere since 0.3 (reading it as a dict "
+            f"goes in 0.4); use where.{key} or where.to_dict()",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.to_dict()[key]
+
+
 @dataclass(frozen=True, eq=False)
 class GapResult:
     """What :func:`diagnose_gap` found; :meth:`to_dict` is the JSON of ``ssme-detect gap``."""
 
-    where: dict[str, Any]
+    where: GapWhere
     attribution: Attribution
     model_error: ModelErrorModel
     residual: np.ndarray = field(repr=False)
@@ -68,7 +121,7 @@ class GapResult:
         """The contract: where, ranking, verdict, verdict_channel, tied (and more)."""
         a = self.attribution
         return {
-            "where": self.where,
+            "where": self.where.to_dict(),
             "ranking": [f.to_dict() for f in a.ranking],
             "verdict": a.verdict,
             "verdict_channel": a.verdict_channel,
@@ -117,7 +170,7 @@ def diagnose_gap(
     real: RealRuns,
     *,
     sim: RealRuns | None = None,
-    simulator: Simulator | None = None,
+    simulator: Simulator | Plant | None = None,
     engine: bool = False,
     noise_var: Mapping[str, float] | None = None,
     region: str | None = None,
@@ -136,7 +189,10 @@ def diagnose_gap(
     real
         The real runs.
     sim, simulator
-        Paired simulated runs, or a simulator ``u -> y`` to re-run (one of the two).
+        Paired simulated runs, or a simulator to re-run (one of the two): a callable
+        ``u (R, N, m) -> y (R, N, p)`` or any :class:`~ssme_detect.core.plant.Plant` (an
+        identified :class:`~ssme_detect.workflow.model.PlantModel` too) whose inputs,
+        outputs and sample interval are the runs' (:func:`plant_simulator`).
     engine
         Whether ``simulator`` is the engine model (process effects can then be tested).
     noise_var
@@ -163,6 +219,8 @@ def diagnose_gap(
     """
     if (sim is None) == (simulator is None):
         raise ConfigError("give exactly one of sim (paired runs) or simulator (a model to re-run)")
+    if isinstance(simulator, Plant):
+        simulator = plant_simulator(simulator, real)
     if not (isinstance(max_leftover, int | float) and 0 < max_leftover <= 1):
         raise ConfigError(f"max_leftover must be in (0, 1]; got {describe(max_leftover)}")
     if not (isinstance(leftover_z, int | float) and leftover_z > 0):
@@ -280,5 +338,5 @@ def diagnose_gap(
         noise_var=noise_var,
         simulate=simulator,
     )
-    return GapResult(where, att, mem, e, real.t_s, real.outputs, real.inputs,
+    return GapResult(GapWhere(**where), att, mem, e, real.t_s, real.outputs, real.inputs,
                      [real.names[i] for i in held], much)  # fmt: skip

@@ -8,6 +8,11 @@ A simulator maps inputs ``(R, N, m)`` on the model's grid to outputs ``(R, N, p)
     noise. Its outputs are any engine columns (the SSME's by default). The process
     effects ``turbine-efficiency`` and ``inlet-pressure`` run it off its design
     (:func:`off_design_engine`).
+``plant:PATH``
+    A saved model of any plant (:class:`~ssme_detect.workflow.model.PlantModel`, written by
+    ``ssme-detect identify --data``), run from the steady state of each run's first input;
+    any object of the :class:`~ssme_detect.core.plant.Plant` protocol is re-run the same
+    way from Python (:func:`plant_simulator`).
 ``linked:PATH``
     A saved linked model (:class:`~ssme_detect.ident.linked.LinkedModel`), its state-space
     model of eq. (12) driven by the inputs. Real data carry no requested power, so the
@@ -25,6 +30,7 @@ import numpy as np
 
 from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.core.intake import RealRuns
+from ssme_detect.core.plant import Plant
 
 if TYPE_CHECKING:
     from ssme_detect.engine import EngineModel
@@ -38,6 +44,7 @@ __all__ = [
     "linked_simulator",
     "model_simulator",
     "off_design_engine",
+    "plant_simulator",
 ]
 
 Simulator = Callable[[np.ndarray], np.ndarray]
@@ -201,10 +208,48 @@ def linked_simulator(path: str, real: RealRuns, schedule_tau_s: float = 0.5) -> 
     return run
 
 
+def plant_simulator(plant: Plant, real: RealRuns, *, name: str = "simulator") -> Simulator:
+    """``plant.simulate`` as the gap tool's simulator of ``real``'s runs.
+
+    Raises
+    ------
+    ConfigError
+        When the plant's inputs or outputs are not the runs' (names and order), or its
+        sample interval differs from theirs by more than 0.1 %.
+    """
+    if not isinstance(plant, Plant):
+        raise ConfigError(f"{name} must be a Plant or a callable u -> y; got {describe(plant)}")
+    for side, have, want in (
+        ("inputs", tuple(plant.input_names), real.inputs),
+        ("outputs", tuple(plant.output_names), real.outputs),
+    ):
+        if have != tuple(want):
+            raise ConfigError(
+                f"{name}: the plant's {side} {list(have)} must be the runs' {list(want)} "
+                "(same names, same order; rename the columns or choose them)"
+            )
+    if abs(float(plant.dt) - real.dt) > 1e-3 * real.dt:
+        raise ConfigError(
+            f"{name}: the plant is sampled every {float(plant.dt):g} s and the runs every "
+            f"{real.dt:g} s; resample the runs onto the plant's interval (--dt)"
+        )
+
+    def run(u: np.ndarray) -> np.ndarray:
+        return np.asarray(plant.simulate(u), dtype=np.float64)
+
+    return run
+
+
 def model_simulator(spec: str, real: RealRuns) -> tuple[Simulator, bool]:
     """The simulator of ``--model`` ``spec``, and whether it is the engine model."""
     if spec == "engine":
         return engine_simulator(real.dt, real.outputs, real.inputs), True
     if spec.startswith("linked:"):
         return linked_simulator(spec.split(":", 1)[1], real), False
-    raise ConfigError(f"--model must be 'engine' or 'linked:PATH'; got {describe(spec)}")
+    if spec.startswith("plant:"):
+        from ssme_detect.workflow.model import load_plant_model
+
+        return plant_simulator(load_plant_model(spec.split(":", 1)[1]), real, name="--model"), False
+    raise ConfigError(
+        f"--model must be 'engine', 'plant:PATH' or 'linked:PATH'; got {describe(spec)}"
+    )

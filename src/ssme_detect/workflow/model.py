@@ -8,6 +8,16 @@ one-step NRMSE of the deadbeat filter (eqs. 7-8) on every output is reported. Wi
 the model is a time series: its deadbeat filter is the one-step predictor of the outputs.
 :func:`identify_plant` runs the experiments on any :class:`~ssme_detect.core.plant.Plant`
 itself (PRBS about an operating input) and identifies from them.
+
+A :class:`PlantModel` is itself a :class:`~ssme_detect.core.plant.Plant`: its ``simulate``
+runs the free-running state-space model (eqs. 9-10) from the steady state of the first input,
+
+.. math::
+
+    x_0 = (I - A)^{-1} B\,(u_0 - \bar u), \qquad x_{k+1} = A x_k + B (u_k - \bar u),
+    \qquad y_k = \bar y + C x_k,
+
+so the gap tool can re-run it (``ssme-detect gap --model plant:FILE``).
 """
 
 from __future__ import annotations
@@ -72,6 +82,62 @@ class PlantModel:
     def dt(self) -> float:
         """Sample interval [s]."""
         return float(self.model.dt)
+
+    # -- the Plant protocol ---------------------------------------------------------
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Names of the input channels (the records' columns)."""
+        return self.inputs
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        """Names of the output channels (the records' columns)."""
+        return self.outputs
+
+    @property
+    def input_units(self) -> tuple[str, ...]:
+        """Units of the inputs: those of the records, which the model does not record ("")."""
+        return ("",) * len(self.inputs)
+
+    @property
+    def output_units(self) -> tuple[str, ...]:
+        """Units of the outputs: those of the records ("")."""
+        return ("",) * len(self.outputs)
+
+    def simulate(
+        self, u: np.ndarray, *, rng: np.random.Generator | int | None = None
+    ) -> np.ndarray:
+        """The model's outputs for inputs ``u`` ``(N, m)`` or ``(R, N, m)``, from the steady
+        state of ``u[0]`` (module notes); noise-free, so ``rng`` is not used."""
+        del rng
+        arr = np.asarray(u, dtype=np.float64)
+        single = arr.ndim == 2
+        batch = arr[None] if single else arr
+        m = len(self.inputs)
+        if batch.ndim != 3 or batch.shape[2] != m or batch.shape[1] < 1:
+            raise DataError(
+                f"u must be inputs (n_samples, {m}) or (n_runs, n_samples, {m}); got shape "
+                f"{arr.shape}"
+            )
+        if not np.isfinite(batch).all():
+            raise DataError("u must be finite (no NaN or inf)")
+        mod = self.model
+        u0 = mod.operating_point[1]
+        a, b, c = mod.a, mod.b, mod.c
+        if m:
+            x = np.linalg.solve(np.eye(a.shape[0]) - a, b @ (batch[:, 0] - u0).T).T
+        else:
+            x = np.zeros((batch.shape[0], a.shape[0]))
+        out = StateSpaceModel(mod).run(batch, np.zeros((*batch.shape[:2], len(self.outputs))))
+        y = out.prediction.copy()
+        # superposition: add the free response C A^k x_0 of the steady initial state
+        scale = float(np.abs(x).max(initial=0.0))
+        for k in range(batch.shape[1]):
+            if float(np.abs(x).max(initial=0.0)) <= 1e-15 * scale:
+                break
+            y[:, k] += x @ c.T
+            x = x @ a.T
+        return y[0] if single else y
 
     def read_records(
         self, path: str | Path, *, time_column: str = "t_s", dt: float | None = None
