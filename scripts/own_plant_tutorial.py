@@ -11,6 +11,8 @@ user's data folder would hold them, and runs the three commands of the tutorial:
         --per sample --out chi2.sdm
     ssme-detect detect    --model model.sdm --detector chi2.sdm --data DIR/test --json test.json
     ssme-detect gap       --real DIR/gap --model plant:model.sdm --json gap.json --report gap
+    ssme-detect benchmark-plant --model model.sdm --faults sensor:displacement_v:0.003,... \
+        --noise SD --amplitude SD_U --residual filter|model --json bench-filter.json
 
 It prints the figures the tutorial quotes and writes them to ``--json``. Run it as
 ``python scripts/own_plant_tutorial.py --data ../shared/data/silverbox --out build/tutorial``.
@@ -24,6 +26,7 @@ import io
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -208,7 +211,60 @@ def run(data: Path, out: Path) -> dict[str, object]:
         "nrmse_by_level_quartile": [round(b["nrmse"][0], 4) for b in bins],
         "best": {k: gap["ranking"][0][k] for k in ("effect", "channel", "shrink_ratio")},
     }
+    figures["benchmark"] = benchmark_step(out, model, cli)
     return figures
+
+
+def benchmark_step(out: Path, model: Path, cli: Any) -> dict[str, object]:
+    """The detectors on faults injected into the identified model itself, at 1 % per sample.
+
+    The sensor noise is the filter residual's standard deviation on the normal runs (the
+    model's error included, so on the safe side), the excitation the input's standard
+    deviation there; the faults are a sensor step of 0.003 V (about 3.4 noise SDs) and an
+    actuator step of 0.005 V (about a quarter of the input's SD).
+    """
+    from ssme_detect.workflow import load_plant_model
+
+    pm = load_plant_model(model)
+    normal = pm.read_records(out / "normal")
+    sd = float(np.nanstd(pm.residuals(normal, "filter")))
+    amp = float(np.nanstd(normal.u))
+    faults = "sensor:displacement_v:0.003,actuator:force_v:0.005"
+    res: dict[str, object] = {"noise_sd": sd, "amplitude": amp, "faults": faults}
+    for residual in ("filter", "model"):
+        target = out / f"bench-{residual}.json"
+        with contextlib.redirect_stdout(io.StringIO()):
+            cli(
+                "benchmark-plant",
+                "--model",
+                str(model),
+                "--faults",
+                faults,
+                "--noise",
+                f"{sd:.6g}",
+                "--amplitude",
+                f"{amp:.6g}",
+                "--runs",
+                "10",
+                "--samples",
+                "2000",
+                "--residual",
+                residual,
+                "--json",
+                str(target),
+            )
+        doc = json.loads(target.read_text())
+        res[residual] = {
+            d["detector"]: {
+                "false_alarms_per_sample": round(d["false_alarms"]["per_sample"], 4),
+                **{
+                    label: [f["missed"], f["median_delay_samples"]]
+                    for label, f in d["faults"].items()
+                },
+            }
+            for d in doc["detectors"]
+        }
+    return res
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -6,16 +6,18 @@ serve any plant from its records. One obvious way to do each job:
 
 =====================  ==================================================================
 simulate the SSME      :func:`simulate`, :func:`simulate_batch`, :class:`EngineModel`
-your own plant         :func:`read_records`, :func:`identify_records`,
+your own plant         :func:`read_records`, :func:`identify_records`, :func:`identify_plant`,
                        :func:`calibrate_records`, :func:`detect_records`
 identify               :func:`fit_alpha`, :func:`select_indices` (alpha-canonical models)
 residuals              :class:`StateVariableFilter` (eq. 11), :class:`StateSpaceModel` (eq. 12)
 detect                 :class:`NPThreshold`, :class:`CUSUM`, :class:`SPRT`, :class:`GLR`,
                        :class:`MEWMA`, :class:`DetectorBank`
 calibrate              :func:`calibrate_rate` (a rate per sample or per hour, on records)
-classify               :class:`TwoLevelClassifier` (the paper's two levels)
-benchmark              :func:`run_benchmark`
-sim-to-real gap        :func:`diagnose_gap`
+classify               :class:`TwoLevelClassifier` (the paper's two levels, any channels),
+                       :class:`NeuralFaultClassifier` (its first level, scikit-learn)
+benchmark              :func:`plant_benchmark` (any :class:`Plant`), :func:`run_benchmark`
+                       (the SSME campaign)
+sim-to-real gap        :func:`diagnose_gap` (paired runs, a simulator or any :class:`Plant`)
 =====================  ==================================================================
 
 Names are loaded when first used, so ``import ssme_detect`` stays light (no torch, no Dask).
@@ -65,6 +67,9 @@ _LAZY: dict[str, str] = {
     "GaussianShift": "ssme_detect.detect.gaussian",
     "calibrate_rate": "ssme_detect.detect.calibrate",
     "TwoLevelClassifier": "ssme_detect.classify.two_level",
+    "NeuralFaultClassifier": "ssme_detect.classify.sklearn_api",
+    "identify_plant": "ssme_detect.workflow.model",
+    "plant_benchmark": "ssme_detect.bench.plant_benchmark",
     "read_records": "ssme_detect.workflow.records",
     "identify_records": "ssme_detect.workflow.model",
     "calibrate_records": "ssme_detect.workflow.detection",
@@ -75,6 +80,8 @@ _LAZY: dict[str, str] = {
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from ssme_detect.bench.benchmark import run_benchmark
+    from ssme_detect.bench.plant_benchmark import plant_benchmark
+    from ssme_detect.classify.sklearn_api import NeuralFaultClassifier
     from ssme_detect.classify.two_level import TwoLevelClassifier
     from ssme_detect.detect.bank import DetectorBank
     from ssme_detect.detect.calibrate import calibrate_rate
@@ -91,7 +98,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from ssme_detect.ident.selection import select_indices
     from ssme_detect.residuals.generators import StateSpaceModel, StateVariableFilter
     from ssme_detect.workflow.detection import calibrate_records, detect_records
-    from ssme_detect.workflow.model import identify_records
+    from ssme_detect.workflow.model import identify_plant, identify_records
     from ssme_detect.workflow.records import read_records
 
 
@@ -123,6 +130,7 @@ __all__ = [
     "GaussianShift",
     "LinkedModel",
     "NPThreshold",
+    "NeuralFaultClassifier",
     "Plant",
     "Run",
     "RunBatch",
@@ -140,7 +148,9 @@ __all__ = [
     "detect_records",
     "diagnose_gap",
     "fit_alpha",
+    "identify_plant",
     "identify_records",
+    "plant_benchmark",
     "read_records",
     "run_benchmark",
     "select_indices",

@@ -89,3 +89,14 @@ def test_the_whole_tutorial(tmp_path: Path) -> None:
     assert min(low, high) > 1.5 * max(inner_lo, inner_hi)
     assert gap["verdict"] == "unexplained"
     assert gap["best"]["shrink_ratio"] < 1.1  # no candidate shrinks the held-out error
+    # the benchmark on the identified model: a sensor step of 3.4 noise SDs is in the
+    # free-running model's residual (eq. 12) from its first sample, for every detector
+    bench = fig["benchmark"]
+    for name, row in bench["model"].items():
+        missed, delay = row["sensor:displacement_v:0.003"]
+        assert missed == 0, name
+        assert delay <= 1, name
+    # chi2 alarms on fresh normal runs: binomial, as is its calibrated quantile
+    n = 10 * (2000 - 3)
+    far = bench["model"]["chi2"]["false_alarms_per_sample"]
+    assert abs(far - 0.01) <= 4 * np.sqrt(0.01 * 0.99 * 2 / n)
