@@ -111,3 +111,20 @@ def test_command_line_names_the_option_of_a_bad_length(
             "--noise", "0.05", "--amplitude", "1", "--samples", "20", "--quiet"]  # fmt: skip
     assert main(argv) == 2
     assert "--samples must be an integer >= " in capsys.readouterr().err
+
+
+def test_a_fault_too_small_to_see_is_detected_only_by_chance(plant: PlantModel) -> None:
+    """Within the horizon, a 1e-9 step is found no more often than false alarms fall there.
+
+    Runs are independent, so the detected count is binomial with the chance
+    1 - (1 - p)^H at most (p the measured rate per sample); 4 SE above it is the bound.
+    Without the horizon every run would count as detected (an alarm follows any onset).
+    """
+    kw = {"detectors": ("chi2",), "n_runs": 40, "n_samples": 600, "horizon": 10, "seed": 9}
+    res = plant_benchmark(plant, plant, ["sensor:p1:1e-9"], noise_sd=SIGMA, amplitude=1.0, **kw)  # type: ignore[arg-type]
+    (score,) = res.scores
+    f = score.faults["sensor:p1:1e-09"]
+    chance = score.chance_within_horizon
+    detected = 1 - f.missed_share
+    assert detected <= chance + 4 * np.sqrt(chance * (1 - chance) / 40)
+    assert all(d < 10 for d in f.delays)

@@ -95,3 +95,13 @@ def test_the_paper_default_is_deprecated_and_bad_names_are_refused() -> None:
         decide(np.zeros((1, 3)))
     with pytest.raises(ConfigError, match="faults must name the 2 columns"):
         fault_probabilities(np.zeros((1, 2)), ("a",))
+
+
+def test_many_saturated_classes_do_not_underflow() -> None:
+    """40 classes near 1: the products of (1 - a) underflow; the logs do not."""
+    a = np.full((3, 40), 1.0 - 1e-9)
+    a[1, 7] = 1.0  # clipped to 1 - 1e-12: the most likely
+    p = fault_probabilities(a, tuple(f"f{i}" for i in range(40)))
+    assert np.isfinite(p).all()
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-12)
+    assert p[1].argmax() == 7

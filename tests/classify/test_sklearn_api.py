@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 from sklearn.base import clone, is_classifier
 from sklearn.exceptions import NotFittedError
 from sklearn.model_selection import StratifiedKFold, cross_val_score
@@ -21,7 +22,7 @@ def _xy(training_set: Data) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_clone_and_parameters() -> None:
-    est = NeuralFaultClassifier(hidden=12, seed=3, epochs=50)
+    est = NeuralFaultClassifier(n_channels=2, hidden=12, seed=3, epochs=50)
     assert is_classifier(est)
     twin = clone(est)
     assert twin is not est
@@ -78,16 +79,16 @@ def test_two_classes_only(training_set: Data) -> None:
 def test_bad_input(training_set: Data) -> None:
     x, y = _xy(training_set)
     with pytest.raises(NotFittedError):
-        NeuralFaultClassifier().predict(x)
+        NeuralFaultClassifier(n_channels=1).predict(x)
     with pytest.raises(ValueError, match="X must have a multiple of n_channels=2 columns"):
         NeuralFaultClassifier(n_channels=2, epochs=1).fit(x[:, :-1], y)
     with pytest.raises(ValueError, match="Unknown label type"):
-        NeuralFaultClassifier(epochs=1).fit(x, np.linspace(0.0, 1.0, x.shape[0]))
+        NeuralFaultClassifier(n_channels=1, epochs=1).fit(x, np.linspace(0.0, 1.0, x.shape[0]))
     with pytest.raises(ValueError, match="y must hold at least two classes; got one class"):
-        NeuralFaultClassifier(epochs=1).fit(x[:40], y[:40])
+        NeuralFaultClassifier(n_channels=1, epochs=1).fit(x[:40], y[:40])
     with pytest.raises(ConfigError, match="n_channels must be an integer >= 1; got 0"):
         NeuralFaultClassifier(n_channels=0, epochs=1).fit(x, y)
-    est = NeuralFaultClassifier(epochs=1).fit(x, y)
+    est = NeuralFaultClassifier(n_channels=1, epochs=1).fit(x, y)
     with pytest.raises(
         ValueError, match="X has 300 features, but NeuralFaultClassifier is expecting 400"
     ):
@@ -118,6 +119,18 @@ def test_any_labels_and_a_normal_label_of_ones_own() -> None:
     np.testing.assert_array_equal(est.predict(test), ty)
 
 
-@parametrize_with_checks([NeuralFaultClassifier(epochs=60)])
+def test_the_0_2_default_still_reads_two_windows_and_warns(
+    training_set: Data, fitted: TwoLevelClassifier
+) -> None:
+    """n_channels=None: Pc|MR halves and the outputs (opov, fpov), so 0.2's very networks."""
+    x, y = _xy(training_set)
+    with pytest.warns(FutureWarning, match="from 0.4 the default is n_channels=1"):
+        est = NeuralFaultClassifier(seed=0).fit(x, y)
+    for old, new in (("pc", "0"), ("mr", "1")):
+        a, b = fitted.networks_[old].state_dict(), est.networks_[new].state_dict()
+        assert all(torch.equal(a[k], b[k]) for k in a), old
+
+
+@parametrize_with_checks([NeuralFaultClassifier(n_channels=1, epochs=60)])
 def test_scikit_learn_estimator_checks(estimator, check) -> None:  # type: ignore[no-untyped-def]
     check(estimator)

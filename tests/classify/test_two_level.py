@@ -367,3 +367,40 @@ def test_any_channels_and_fault_classes() -> None:
         est = clf.predict_severity(test, f)
         assert ((est.mean > 2.0) & (est.mean < 4.0)).all()
     assert (clf.predict(make("none", 0.0, 10)) == "none").all()
+
+
+def test_deprecation_warnings_point_at_the_callers_line(
+    fitted: TwoLevelClassifier, training_set: Data
+) -> None:
+    """Python shows a DeprecationWarning only where it is attributed to the caller's code."""
+    pc, mr, _, _ = training_set
+    calls = {
+        "classify": lambda: fitted.classify(pc[0], mr[0]),
+        "predict": lambda: fitted.predict(pc[:2], mr[:2]),
+        "predict_proba": lambda: fitted.predict_proba(pc[:2], mr[:2]),
+        "predict_severity": lambda: fitted.predict_severity(pc[:2], mr[:2], "opov"),
+        "severity": lambda: fitted.severity(pc[0], mr[0], "opov"),
+        "severities_opov": lambda: TwoLevelClassifier(severities_opov=(1.0, 2.0))._severities(),
+    }
+    for name, call in calls.items():
+        with pytest.warns(DeprecationWarning, match="paper's form before 0.3") as record:
+            call()
+        assert record[0].filename == __file__, name
+
+
+def test_windows_of_any_key_type_and_nested_lists(fitted: TwoLevelClassifier) -> None:
+    w = np.random.default_rng(2).normal(size=(2, 200))
+    clf = TwoLevelClassifier(SEVERITIES, epochs=1)
+    clf._set_fitted(  # the fitted networks under the channel names "0" and "1"
+        Layout(("0", "1"), fitted.faults_),
+        fitted.severities_,
+        {n.replace("pc", "0").replace("mr", "1"): v for n, v in fitted.networks_.items()},
+        fitted.reports_,
+    )
+    ref = fitted.predict_proba({"pc": w, "mr": w[::-1]})
+    np.testing.assert_array_equal(clf.predict_proba({0: w, 1: w[::-1]}), ref)
+    # nested lists are one array (n, channels, m), not one entry per channel
+    nested = np.stack([w, w[::-1]], axis=1).tolist()
+    np.testing.assert_allclose(clf.predict_proba(nested), ref, rtol=1e-12)
+    with pytest.raises(DataError, match="two channels have the same name as text"):
+        clf.predict({0: w, "0": w})

@@ -12,11 +12,11 @@ import pandas as pd
 import pytest
 from _plants import LinearPlant  # tests/workflow/_plants.py
 
-from ssme_detect.core.errors import ConfigError
+from ssme_detect.core.errors import ConfigError, DataError
 from ssme_detect.core.intake import RealRuns
 from ssme_detect.core.plant import Plant
 from ssme_detect.gap.diagnosis import diagnose_gap
-from ssme_detect.ident import AlphaStructure, random_alpha_model
+from ssme_detect.ident import AlphaModel, AlphaStructure, random_alpha_model
 from ssme_detect.workflow import identify_plant
 from ssme_detect.workflow.model import PlantModel
 
@@ -58,6 +58,17 @@ def test_a_plant_model_is_a_plant_started_in_steady_state(model: PlantModel) -> 
     np.testing.assert_allclose(model.simulate(batch)[1], model.simulate(batch[1]), rtol=1e-13)
 
 
+def test_an_unstable_model_has_no_steady_state_to_start_from(model: PlantModel) -> None:
+    from dataclasses import replace
+
+    m = model.model
+    unstable = AlphaModel(m.structure, m.k * 50, m.h, m.b, dt=m.dt, y0=m.operating_point[0],
+                          u0=m.operating_point[1])  # fmt: skip
+    assert np.max(np.abs(np.linalg.eigvals(unstable.a))) > 1
+    with pytest.raises(DataError, match=r"not stable .* no steady state"):
+        replace(model, model=unstable).simulate(np.zeros((10, 2)))
+
+
 def _real(model: PlantModel, n_runs: int = 6, n: int = 600) -> RealRuns:
     u = _inputs(model, n_runs, n, seed=3)
     y = model.simulate(u)
@@ -87,12 +98,14 @@ def test_the_gap_tool_re_runs_a_plant_and_names_its_missing_offset(model: PlantM
     # where: the offset is on p1 only, so p1 is the worst channel by far
     assert res.where.worst_channel == "p1"
     assert res.where.channels["p1"] > 3 * res.where.channels["p0"]
-    with pytest.warns(DeprecationWarning, match="where is a GapWhere since 0.3"):
+    with pytest.warns(DeprecationWarning, match="GapWhere.*was a dict before 0.3"):
         assert res.where["channels"] == res.where.channels
 
 
 def test_a_plant_of_other_channels_or_interval_is_refused(model: PlantModel) -> None:
     real = _real(model, n_runs=3, n=100)
+    with pytest.raises(ConfigError, match="a Plant is re-run as it is: give engine=False"):
+        diagnose_gap(real, simulator=model, engine=True)
     other = RealRuns(real.names, real.t_s, real.u, real.y, ("a", "b"), real.outputs)
     with pytest.raises(ConfigError, match=r"the plant's inputs \['valve0', 'valve1'\] must be"):
         diagnose_gap(other, simulator=model)

@@ -16,8 +16,19 @@ with white sensor noise of standard deviation ``noise_sd``:
 3. **faults**: ``n_runs`` runs per :class:`InjectedFault`, a step of ``size`` added from
    an onset :math:`k_0` drawn uniformly in :math:`[N/4, N/2)` to a sensor (the measured
    output) or an actuator (the input the plant receives; the detector sees the command).
-   A run's delay is its first alarm at or after :math:`k_0`, minus :math:`k_0`; a run
-   without one is missed; alarms before :math:`k_0` are counted as early alarms.
+   A run is detected when an alarm falls within ``horizon`` samples from :math:`k_0`
+   (:math:`k_0 \le k < k_0 + H`); its delay is the first such alarm minus :math:`k_0`; a run
+   without one is missed; alarms before :math:`k_0` are counted as early alarms. Without
+   a horizon any fault would be "detected" by the false alarms that follow it; the chance
+   that false alarms alone fall within it, :math:`1 - (1 - \hat p)^H` with :math:`\hat p`
+   the measured rate per sample, is reported beside the detected share
+   (:attr:`PlantDetectorScore.chance_within_horizon`).
+
+The intervals on the false-alarm rate treat the scored samples as independent trials
+(Clopper-Pearson) and the alarms as a Poisson count (Garwood). Alarms of sequential
+detectors, or on a residual that is correlated over a few samples (the deadbeat filter's
+is a moving average of order :math:`\mu`), cluster, so both intervals are narrower than
+the truth for them; for ``chi2`` on white residuals they are exact.
 
 Each set draws its excitation, noise and onsets from its own
 :class:`numpy.random.SeedSequence` child of ``seed``, so the false-alarm count is made on
@@ -41,7 +52,7 @@ from ssme_detect.core.plant import Plant
 from ssme_detect.core.progress import stage
 from ssme_detect.ident.excitation import prbs
 from ssme_detect.workflow.detection import DETECTORS, calibrate_records, detect_records
-from ssme_detect.workflow.model import PlantModel
+from ssme_detect.workflow.model import RESIDUALS, PlantModel
 from ssme_detect.workflow.records import Records
 
 __all__ = [
@@ -79,7 +90,7 @@ class InjectedFault:
     @classmethod
     def parse(cls, spec: str, *, name: str = "faults") -> InjectedFault:
         """``"KIND:CHANNEL:SIZE"``, e.g. ``"sensor:p1:0.5"``."""
-        parts = spec.split(":") if isinstance(spec, str) else []
+        parts = [p.strip() for p in spec.split(":")] if isinstance(spec, str) else []
         try:
             size = float(parts[2]) if len(parts) == 3 else None
         except ValueError:
@@ -93,8 +104,8 @@ class InjectedFault:
 
     @property
     def label(self) -> str:
-        """``"kind:channel:size"``."""
-        return f"{self.kind}:{self.channel}:{self.size:g}"
+        """``"kind:channel:size"`` (the size to 12 significant digits)."""
+        return f"{self.kind}:{self.channel}:{self.size:.12g}"
 
 
 @dataclass(frozen=True)
@@ -104,9 +115,9 @@ class FaultScore:
     Attributes
     ----------
     n_runs, missed
-        Fault runs, and those without an alarm at or after the onset.
+        Fault runs, and those without an alarm within the horizon from the onset.
     delays
-        Samples from the onset to the first alarm, per detected run.
+        Samples from the onset to the first alarm within the horizon, per detected run.
     early_alarms
         Alarms before the onset, over all the runs (false alarms while still normal).
     """
@@ -157,6 +168,8 @@ class PlantDetectorScore:
         The same alarms per hour of running, Garwood interval.
     faults
         Per fault label, its :class:`FaultScore`.
+    horizon
+        Samples from the onset within which an alarm counts as a detection.
     """
 
     detector: str
@@ -167,6 +180,12 @@ class PlantDetectorScore:
     far_interval: tuple[float, float]
     far_per_hour: RateEstimate
     faults: dict[str, FaultScore]
+    horizon: int
+
+    @property
+    def chance_within_horizon(self) -> float:
+        r"""Chance that false alarms alone fall within the horizon: :math:`1-(1-\hat p)^H`."""
+        return float(1.0 - (1.0 - self.far_per_sample) ** self.horizon)
 
 
 @dataclass(frozen=True)
@@ -194,6 +213,8 @@ class PlantBenchmarkResult:
                         "per_hour": s.far_per_hour.per_hour,
                         "per_hour_95": [s.far_per_hour.lo, s.far_per_hour.hi],
                     },
+                    "horizon_samples": s.horizon,
+                    "chance_within_horizon": s.chance_within_horizon,
                     "faults": {k: f.to_dict(self.dt) for k, f in s.faults.items()},
                 }
                 for s in self.scores
@@ -203,12 +224,16 @@ class PlantBenchmarkResult:
     def markdown(self) -> str:
         """One row per detector: false alarms, then missed share and median delay per fault."""
         labels = list(self.scores[0].faults) if self.scores else []
-        head = ["detector", "false alarms / sample (95 %)"]
+        head = ["detector", "false alarms / sample (95 %)", "chance in horizon"]
         head += [f"`{lab}` missed, median delay [s]" for lab in labels]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for s in self.scores:
             lo, hi = s.far_interval
-            row = [s.detector, f"{s.far_per_sample:.4f} ({lo:.4f}-{hi:.4f})"]
+            row = [
+                s.detector,
+                f"{s.far_per_sample:.4f} ({lo:.4f}-{hi:.4f})",
+                f"{s.chance_within_horizon:.2f}",
+            ]
             for lab in labels:
                 f = s.faults[lab]
                 med = f.median_delay
@@ -242,6 +267,10 @@ def check_faults(
         out.append(f)
     if not out:
         raise ConfigError(f"{name} must name at least one fault; got none")
+    labels = [f.label for f in out]
+    dup = sorted({lab for lab in labels if labels.count(lab) > 1})
+    if dup:
+        raise ConfigError(f"{name} names the faults {dup} more than once")
     return out
 
 
@@ -259,22 +288,31 @@ def per_channel(value: Any, channels: Sequence[str], *, name: str) -> np.ndarray
     return arr
 
 
-def _check_pair(plant: Any, model: Any) -> None:
+def _check_pair(plant: Any, model: Any, plant_name: str, model_name: str) -> None:
     if not isinstance(plant, Plant):
-        raise ConfigError(f"plant must implement the Plant protocol; got {describe(plant)}")
+        raise ConfigError(f"{plant_name} must implement the Plant protocol; got {describe(plant)}")
     if not isinstance(model, PlantModel):
-        raise ConfigError(f"model must be a PlantModel; got {describe(model)}")
+        raise ConfigError(f"{model_name} must be a PlantModel; got {describe(model)}")
     if (tuple(plant.input_names), tuple(plant.output_names)) != (model.inputs, model.outputs):
         raise ConfigError(
-            f"model's channels {list(model.inputs)} -> {list(model.outputs)} must be the plant's "
-            f"{list(plant.input_names)} -> {list(plant.output_names)}"
+            f"{model_name}'s channels {list(model.inputs)} -> {list(model.outputs)} must be "
+            f"{plant_name}'s {list(plant.input_names)} -> {list(plant.output_names)}"
         )
     if abs(float(plant.dt) - model.dt) > 1e-3 * model.dt:
         raise ConfigError(
-            f"model is sampled every {model.dt:g} s and the plant every {float(plant.dt):g} s"
+            f"{model_name} is sampled every {model.dt:g} s and {plant_name} every "
+            f"{float(plant.dt):g} s"
         )
     if not model.inputs:
-        raise ConfigError("model has no inputs: the benchmark excites the plant through them")
+        raise ConfigError(
+            f"{model_name} has no inputs: the benchmark excites the plant through them"
+        )
+
+
+def _count(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}; got {describe(value)}")
+    return int(value)
 
 
 def _excitation(
@@ -310,8 +348,11 @@ def plant_benchmark(
     per: str = "sample",
     n_runs: int = 10,
     n_samples: int = 1000,
+    horizon: int = 20,
     residual: str = "filter",
     seed: int = 0,
+    plant_name: str = "plant",
+    model_name: str = "model",
 ) -> PlantBenchmarkResult:
     """Every detector at one false-alarm rate on faults injected into ``plant`` (module notes).
 
@@ -333,23 +374,41 @@ def plant_benchmark(
         The false-alarm rate every detector is calibrated to, per ``"sample"`` or ``"hour"``.
     n_runs, n_samples
         Runs per set (calibration, false alarms, each fault) and their length.
+    horizon
+        Samples from the onset within which an alarm is a detection (module notes).
     residual
         ``"filter"`` (eq. 11) or ``"model"`` (eq. 12).
     seed
         Of the whole benchmark.
+    plant_name, model_name
+        How errors name the plant and the model (the command line's options).
     """
-    _check_pair(plant, model)
+    _check_pair(plant, model, plant_name, model_name)
     fault_list = check_faults(faults, model)
     sd = per_channel(noise_sd, model.outputs, name="noise_sd")
-    for d in detectors:
+    kinds = tuple(detectors)
+    for d in kinds:
         if d not in DETECTORS:
             raise ConfigError(f"detectors must be among {list(DETECTORS)}; got {describe(d)}")
-    if isinstance(n_runs, bool) or not isinstance(n_runs, int) or n_runs < 1:
-        raise ConfigError(f"n_runs must be an integer >= 1; got {describe(n_runs)}")
+    if not kinds or len(set(kinds)) != len(kinds):
+        raise ConfigError(f"detectors must name distinct detectors; got {describe(detectors)}")
+    n_runs = _count("n_runs", n_runs, 1)
     mu = model.model.structure.mu
-    if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 4 * (mu + 10):
+    n_samples = _count("n_samples", n_samples, 4 * (mu + 10))
+    horizon = _count("horizon", horizon, 1)
+    seed = _count("seed", seed, 0)
+    if per not in ("sample", "hour"):
+        raise ConfigError(f"per must be 'sample' or 'hour'; got {describe(per)}")
+    if residual not in RESIDUALS:
+        raise ConfigError(f"residual must be 'filter' or 'model'; got {describe(residual)}")
+    scored = n_runs * (n_samples - mu)
+    per_sample = rate if per == "sample" else rate * model.dt / 3600.0
+    if not (isinstance(rate, int | float) and np.isfinite(rate) and 0 < per_sample < 1):
+        raise ConfigError(f"rate must be a false-alarm rate > 0 (per {per}); got {describe(rate)}")
+    if per_sample * scored < 1:
         raise ConfigError(
-            f"n_samples must be an integer >= {4 * (mu + 10)}; got {describe(n_samples)}"
+            f"rate {rate:g} per {per} allows no alarm over the {scored} scored samples of a set "
+            "(n_runs x n_samples): give more or longer runs, or a higher rate"
         )
     u0 = model.model.operating_point[1]
     amp = per_channel(amplitude, model.inputs, name="amplitude")
@@ -380,14 +439,14 @@ def plant_benchmark(
         fault_sets.append((f, onset, _records(f"fault{len(fault_sets)}-", u, y, model)))
     hours = n_runs * (n_samples - mu) * model.dt / 3600.0
     scores = []
-    for kind in detectors:
+    for kind in kinds:
         stage(f"{kind}: calibrating at {rate:g} per {per}, then scoring")
         det = calibrate_records(model, cal, detector=kind, rate=rate, per=per, residual=residual)
         runs, _ = detect_records(model, det, fresh)
         count = sum(len(r.alarms) for r in runs)
         samples = n_runs * (n_samples - mu)
         lo = float(beta.ppf(0.025, count, samples - count + 1)) if count else 0.0
-        hi = float(beta.ppf(0.975, count + 1, samples - count))
+        hi = float(beta.ppf(0.975, count + 1, samples - count)) if count < samples else 1.0
         by_fault = {}
         for f, onset, rec in fault_sets:
             f_runs, _ = detect_records(model, det, rec)
@@ -395,9 +454,9 @@ def plant_benchmark(
             for r, k0 in zip(f_runs, onset, strict=True):
                 hits = np.asarray(r.alarms, dtype=np.int64)
                 early += int(np.sum(hits < k0))
-                after = hits[hits >= k0]
-                if after.size:
-                    delays.append(int(after[0] - k0))
+                within = hits[(hits >= k0) & (hits < k0 + horizon)]
+                if within.size:
+                    delays.append(int(within[0] - k0))
             by_fault[f.label] = FaultScore(n_runs, n_runs - len(delays), tuple(delays), early)
         scores.append(
             PlantDetectorScore(
@@ -409,6 +468,7 @@ def plant_benchmark(
                 far_interval=(lo, hi),
                 far_per_hour=garwood_rate(count, hours),
                 faults=by_fault,
+                horizon=horizon,
             )
         )
     settings = {
@@ -419,6 +479,7 @@ def plant_benchmark(
         "per": per,
         "n_runs": n_runs,
         "n_samples": n_samples,
+        "horizon_samples": horizon,
         "residual": residual,
         "seed": seed,
     }

@@ -174,13 +174,21 @@ def check_windows(
     """
     shape = f"({'' if single else 'n, '}m)"
     if isinstance(value, Mapping):
-        given = tuple(str(k) for k in value)
+        keyed = {str(k): v for k, v in value.items()}
+        if len(keyed) != len(value):
+            raise DataError(f"{name}: two channels have the same name as text; got {list(value)}")
+        given = tuple(keyed)
         if channels is not None and set(given) != set(channels):
             raise DataError(f"{name} must hold the channels {list(channels)}; got {list(given)}")
         names = tuple(channels) if channels is not None else given
-        parts = [value[c] for c in names]
+        parts = [keyed[c] for c in names]
     else:
-        if isinstance(value, list | tuple):
+        # a list or tuple of arrays is one array per channel; nested lists are one array
+        if (
+            isinstance(value, list | tuple)
+            and value
+            and all(isinstance(v, np.ndarray) for v in value)
+        ):
             stacked = list(value)
         else:
             try:

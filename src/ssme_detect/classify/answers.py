@@ -17,20 +17,13 @@ from typing import Any
 
 import numpy as np
 
+from ssme_detect.core.dictlike import DeprecatedDictAccess
+
 __all__ = ["FaultDecision", "Severity", "SeverityEstimate"]
 
 
-def _warn_key(cls: str, key: str) -> None:
-    warnings.warn(
-        f"{cls}[{key!r}]: the classifier's answers are objects since 0.3 (reading them as "
-        "dicts goes in 0.4); use their attributes or to_dict()",
-        DeprecationWarning,
-        stacklevel=3,
-    )
-
-
-@dataclass(frozen=True)
-class FaultDecision:
+@dataclass(frozen=True, eq=False)
+class FaultDecision(DeprecatedDictAccess):
     """The classifier level's answer for one window per channel.
 
     Attributes
@@ -63,12 +56,11 @@ class FaultDecision:
             "by_network": dict(self.by_network),
         }
 
-    def __getitem__(self, key: str) -> Any:
-        _warn_key(type(self).__name__, key)
-        return self.to_dict()[key]
+    def _as_dict(self) -> dict[str, Any]:
+        return self.to_dict()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SeverityEstimate:
     """Severity-level answer for a batch of ``n`` windows of one fault.
 
@@ -122,7 +114,12 @@ class SeverityEstimate:
     def __getattr__(self, name: str) -> Any:
         # the paper's attributes before 0.3: valve, pc, mr, activations_pc, ...
         if name == "valve":
-            return self.fault
+            warnings.warn(
+                "SeverityEstimate.valve is deprecated (gone in 0.4); use fault",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            return self.__dict__["fault"]
         for prefix, table in (
             ("activations_", "activations"),
             ("extrapolation_", "extrapolation_by_channel"),
@@ -141,8 +138,8 @@ class SeverityEstimate:
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
-@dataclass(frozen=True)
-class Severity:
+@dataclass(frozen=True, eq=False)
+class Severity(DeprecatedDictAccess):
     """The severity level's answer for one window per channel of one fault.
 
     Attributes
@@ -183,11 +180,11 @@ class Severity:
             "extrapolation_by_channel": dict(self.extrapolation_by_channel),
         }
 
-    def __getitem__(self, key: str) -> Any:
-        _warn_key(type(self).__name__, key)
-        legacy = {
+    def _as_dict(self) -> dict[str, Any]:
+        # the 0.2 dict: valve, one estimate per channel, extrapolation_by_network
+        return {
+            **self.to_dict(),
             "valve": self.fault,
             "extrapolation_by_network": dict(self.extrapolation_by_channel),
             **self.estimates,
         }
-        return legacy[key] if key in legacy else self.to_dict()[key]

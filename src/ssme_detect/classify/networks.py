@@ -171,7 +171,9 @@ class FeedForward(torch.nn.Module):
         ref = self.w1
         with torch.no_grad():
             out = self(
-                torch.as_tensor(np.require(x, requirements="W"), dtype=ref.dtype, device=ref.device)
+                torch.as_tensor(
+                    np.require(x, requirements=("W", "C")), dtype=ref.dtype, device=ref.device
+                )
             )
         return np.asarray(out.cpu().numpy(), dtype=np.float64)
 

@@ -163,10 +163,11 @@ def fault_probabilities(a: np.ndarray, faults: Sequence[str] | None = None) -> n
     """
     act = np.clip(np.asarray(a, dtype=np.float64), _EPS, 1.0 - _EPS)
     _fault_names(faults, act.shape[1])
-    miss = 1.0 - act
-    k = act.shape[1]
-    columns = [act[:, v] * np.prod(np.delete(miss, v, axis=1), axis=1) for v in range(k)]
-    p = np.stack([*columns, np.prod(miss, axis=1)], axis=1)
+    # in logs, so that many saturated classes do not underflow the products
+    log_miss = np.log1p(-act)
+    total = log_miss.sum(axis=1, keepdims=True)
+    logp = np.concatenate([np.log(act) + total - log_miss, total], axis=1)
+    p = np.exp(logp - logp.max(axis=1, keepdims=True))
     out: np.ndarray = p / p.sum(axis=1, keepdims=True)
     return out
 

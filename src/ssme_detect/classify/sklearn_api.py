@@ -24,6 +24,7 @@ network output. ``classes_`` holds the labels seen in ``fit``, sorted, and
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Self
 
 import numpy as np
@@ -39,6 +40,8 @@ from ssme_detect.classify.training import EPOCHS, LEARNING_RATE, TOL, WEIGHT_DEC
 
 __all__ = ["NeuralFaultClassifier"]
 
+_PAPER_VALVES = ("opov", "fpov")  # the outputs of 0.2's networks, for n_channels=None only
+
 
 class NeuralFaultClassifier(ClassifierMixin, BaseEstimator):
     """Fault type from residual windows of ``n_channels`` channels laid side by side.
@@ -47,7 +50,9 @@ class NeuralFaultClassifier(ClassifierMixin, BaseEstimator):
     ----------
     n_channels
         Residual channels per sample; ``X``'s columns split into that many equal blocks
-        (paper: 2, Pc then MR).
+        (paper: 2, Pc then MR). None (the default in 0.3) is the 0.2 behaviour, with a
+        FutureWarning: two channels, and the paper's outputs in the order (opov, fpov) when
+        those are the fault labels; from 0.4 the default is 1.
     normal_label
         The label of windows without a fault (it gets no network output).
     hidden, seed, epochs, lr, weight_decay, tol, device
@@ -70,7 +75,7 @@ class NeuralFaultClassifier(ClassifierMixin, BaseEstimator):
     def __init__(
         self,
         *,
-        n_channels: int = 1,
+        n_channels: int | None = None,
         normal_label: Any = NONE,
         hidden: int = 20,
         seed: int = 0,
@@ -94,7 +99,16 @@ class NeuralFaultClassifier(ClassifierMixin, BaseEstimator):
         """Train on windows ``X`` ``(n, n_channels m)`` with labels ``y``."""
         xs, labels = validate_data(self, X, y, dtype=np.float64)
         check_classification_targets(labels)
-        n_channels = check_count("n_channels", self.n_channels)
+        legacy = self.n_channels is None
+        if legacy:
+            warnings.warn(
+                "NeuralFaultClassifier(n_channels=None) reads X as two windows side by side "
+                "(the paper's Pc then MR), as 0.2 did; from 0.4 the default is n_channels=1. "
+                "Pass n_channels to choose",
+                FutureWarning,
+                stacklevel=2,
+            )
+        n_channels = 2 if legacy else check_count("n_channels", self.n_channels)
         if xs.shape[1] % n_channels:
             raise ValueError(
                 f"X must have a multiple of n_channels={n_channels} columns (one window per "
@@ -105,6 +119,8 @@ class NeuralFaultClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(f"y must hold at least two classes; got one class: {classes.tolist()}")
         is_normal = np.array([bool(c == self.normal_label) for c in classes])
         faults = classes[~is_normal]
+        if legacy and set(faults.tolist()) == set(_PAPER_VALVES):  # 0.2's output order
+            faults = np.asarray(_PAPER_VALVES, dtype=classes.dtype)
         m = xs.shape[1] // n_channels
         layout = Layout(
             tuple(str(c) for c in range(n_channels)),

@@ -184,9 +184,9 @@ def train_network(
     # standardisation of 280 x 200 inputs made it ~17 ms on 2 busy cores).
     with torch.no_grad():
         zt = net.standardise(
-            torch.as_tensor(np.require(xs, requirements="W"), dtype=net.w1.dtype, device=dev)
+            torch.as_tensor(np.require(xs, requirements=("W", "C")), dtype=net.w1.dtype, device=dev)
         )
-    tt = torch.as_tensor(np.require(ts, requirements="W"), dtype=net.w1.dtype, device=dev)
+    tt = torch.as_tensor(np.require(ts, requirements=("W", "C")), dtype=net.w1.dtype, device=dev)
     opt = torch.optim.Adam(net.parameters(), lr=step)
 
     def penalty() -> torch.Tensor:

@@ -35,7 +35,12 @@ from typing import Any, Self
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from ssme_detect.classify._checks import check_count, check_severities, check_windows
+from ssme_detect.classify._checks import (
+    check_count,
+    check_names,
+    check_severities,
+    check_windows,
+)
 from ssme_detect.classify.answers import FaultDecision, Severity, SeverityEstimate
 from ssme_detect.classify.levels import (
     Layout,
@@ -67,15 +72,19 @@ _PAPER_CHANNELS = ("pc", "mr")
 _PAPER_SEVERITIES = {"opov": (45.0, 47.0, 50.0), "fpov": (53.0, 57.0, 59.5)}
 
 
-def _warn_paper_form(what: str) -> None:
+def _warn_paper_form(what: str, stacklevel: int) -> None:
+    """Warn at the caller ``stacklevel - 1`` frames up from here (2: who called this)."""
     warnings.warn(
         f"TwoLevelClassifier: {what} is the paper's form before 0.3 and is deprecated (gone "
         "in 0.4); pass the windows as one mapping {channel: windows} and the faults' "
         "severities as severities={fault: (s1, s2, ...)}, or use "
         "ssme_detect.ssme.classifier.paper_classifier()",
         DeprecationWarning,
-        stacklevel=3,
+        stacklevel=stacklevel,
     )
+
+
+_EXTRA = "takes the windows as one mapping; got {n} more positional arguments than 0.2 had"
 
 
 class TwoLevelClassifier(BaseEstimator):
@@ -182,10 +191,14 @@ class TwoLevelClassifier(BaseEstimator):
         TwoLevelClassifier
             ``self``, fitted.
         """
+        if len(legacy) > 1:
+            raise ConfigError("fit " + _EXTRA.format(n=len(legacy) - 1))
         if legacy:  # fit(pc_windows, mr_windows, valve, severity), before 0.3
-            _warn_paper_form("fit(pc_windows, mr_windows, valve, severity)")
+            _warn_paper_form("fit(pc_windows, mr_windows, valve, severity)", 3)
             windows, fault, severity = {"pc": windows, "mr": fault}, severity, legacy[0]
-        severities = self._severities(paper=bool(legacy))
+        if self.channels is not None:
+            check_names("channels", self.channels)
+        severities = self._severities(paper=bool(legacy), stacklevel=4)
         seed = check_count("seed", self.seed, minimum=0)
         check_in_range("edge_weight", self.edge_weight, 0.5, 1.0)
         settings = TrainSettings.of(self)
@@ -229,21 +242,25 @@ class TwoLevelClassifier(BaseEstimator):
     # --------------------------------------------------------------- batch forms
     def predict_activations(self, windows: Any, *legacy: Any) -> dict[str, np.ndarray]:
         """Classifier-level activations per channel, ``{channel: (n, K)}`` in ``faults_`` order."""
-        arrays = self._check_windows(windows, legacy, single=False)
-        return {c: self.networks_[c].evaluate(arrays[c]) for c in self.channels_}
+        return self._activations(self._check_windows(windows, legacy, single=False))
 
     def predict_proba(self, windows: Any, *legacy: Any) -> np.ndarray:
         """Probabilities ``(n, K + 1)`` of [``faults_``..., "none"] (``fault_probabilities``)."""
-        a = self.predict_activations(windows, *legacy)
+        a = self._activations(self._check_windows(windows, legacy, single=False))
         return fault_probabilities(combine(*a.values()), self.faults_)
 
     def predict(self, windows: Any, *legacy: Any) -> np.ndarray:
         """Fault decision per window: one of ``faults_`` or "none" (``rules.decide``)."""
-        a = self.predict_activations(windows, *legacy)
+        a = self._activations(self._check_windows(windows, legacy, single=False))
         return decide(combine(*a.values()), self.faults_)
+
+    def _activations(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {c: self.networks_[c].evaluate(arrays[c]) for c in self.channels_}
 
     def predict_severity(self, windows: Any, fault: Any, *legacy: Any) -> SeverityEstimate:
         """Severity estimates of windows of a present ``fault`` (one of ``faults_``)."""
+        if len(legacy) > 1:
+            raise ConfigError("predict_severity " + _EXTRA.format(n=len(legacy) - 1))
         if legacy:  # predict_severity(pc_windows, mr_windows, valve), before 0.3
             arrays = self._check_windows(windows, (fault,), single=False)
             fault = legacy[0]
@@ -266,7 +283,7 @@ class TwoLevelClassifier(BaseEstimator):
     def classify(self, window: Any, *legacy: Any) -> FaultDecision:
         """Fault type of one window per channel (``{channel: (m,)}`` or ``(C, m)``)."""
         arrays = self._check_windows(window, legacy, single=True)
-        a = self.predict_activations(arrays)
+        a = self._activations(arrays)
         both = combine(*a.values())
         return FaultDecision(
             predicted=str(decide(both, self.faults_)[0]),
@@ -278,6 +295,8 @@ class TwoLevelClassifier(BaseEstimator):
 
     def severity(self, window: Any, fault: Any, *legacy: Any) -> Severity:
         """Severity of one window per channel of a present ``fault``."""
+        if len(legacy) > 1:
+            raise ConfigError("severity " + _EXTRA.format(n=len(legacy) - 1))
         if legacy:  # severity(pc_window, mr_window, valve), before 0.3
             arrays = self._check_windows(window, (fault,), single=True)
             fault = legacy[0]
@@ -286,7 +305,9 @@ class TwoLevelClassifier(BaseEstimator):
         return self.predict_severity(arrays, fault).row(0)
 
     # ----------------------------------------------------------------- helpers
-    def _severities(self, *, paper: bool = False) -> dict[str, tuple[float, ...]]:
+    def _severities(
+        self, *, paper: bool = False, stacklevel: int = 3
+    ) -> dict[str, tuple[float, ...]]:
         old = {"opov": self.severities_opov, "fpov": self.severities_fpov}
         given = {k: v for k, v in old.items() if v is not None}
         if self.severities is not None:
@@ -315,7 +336,7 @@ class TwoLevelClassifier(BaseEstimator):
                 "{fault: (s1, s2, ...)}; got None"
             )
         if given:
-            _warn_paper_form("severities_opov / severities_fpov")
+            _warn_paper_form("severities_opov / severities_fpov", stacklevel)
         return {
             v: check_severities(f"severities_{v}", old[v] if old[v] is not None else default)
             for v, default in _PAPER_SEVERITIES.items()
@@ -339,7 +360,8 @@ class TwoLevelClassifier(BaseEstimator):
                     f"{name} must be one mapping {{channel: {name}}} of the channels "
                     f"{list(self.channels_)}; got {1 + len(legacy)} positional arrays"
                 )
-            _warn_paper_form("passing the Pc and MR windows as two arguments")
+            # this -> _check_windows -> the public method -> the user's call
+            _warn_paper_form("passing the Pc and MR windows as two arguments", 4)
             windows = {"pc": windows, "mr": legacy[0]}
         _, arrays = check_windows(name, windows, self.channels_, self.n_inputs_, single=single)
         return arrays

@@ -100,6 +100,9 @@ def benchmark_plant(
         int, typer.Option(help="Runs per set (calibration, false alarms, each fault).", min=1)
     ] = 10,
     samples: Annotated[int, typer.Option(help="Samples per run.", min=1)] = 1000,
+    horizon: Annotated[
+        int, typer.Option(help="Samples from a fault's onset within which an alarm detects it.")
+    ] = 20,
     residual: Annotated[str, typer.Option(help="'filter' (eq. 11) or 'model' (eq. 12).")] = (
         "filter"
     ),
@@ -122,7 +125,7 @@ def benchmark_plant(
     with session(quiet, files={"--json": json_path}, inputs={"--model": model, "--plant": plant}):
         pm = load_plant_model(model)
         process = pm if plant is None else load_plant_model(plant, name="--plant")
-        injected = check_faults(faults.split(","), pm, name="--faults")
+        injected = check_faults([f for f in faults.split(",") if f.strip()], pm, name="--faults")
         sd = per_channel(_floats("--noise", noise), pm.outputs, name="--noise")
         amp = per_channel(_floats("--amplitude", amplitude), pm.inputs, name="--amplitude")
         try:
@@ -137,12 +140,20 @@ def benchmark_plant(
                 per=per,
                 n_runs=runs,
                 n_samples=samples,
+                horizon=horizon,
                 residual=residual,
                 seed=seed,
+                plant_name="--plant" if plant is not None else "--model",
+                model_name="--model",
             )
         except ConfigError as exc:  # the library names its argument; say the option
             text = str(exc)
-            for arg, opt in (("n_samples", "--samples"), ("model's", "--model's")):
+            for arg, opt in (
+                ("n_samples ", "--samples "),
+                ("n_runs ", "--runs "),
+                ("horizon ", "--horizon "),
+                ("rate ", "--rate "),
+            ):
                 if text.startswith(arg):
                     raise ConfigError(opt + text[len(arg) :]) from None
             raise

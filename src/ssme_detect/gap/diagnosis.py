@@ -19,13 +19,13 @@ inputs, :mod:`~ssme_detect.gap.align`) or a simulator it can re-run
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
+from ssme_detect.core.dictlike import DeprecatedDictAccess
 from ssme_detect.core.errors import ConfigError, DataError, describe
 from ssme_detect.core.intake import RealRuns
 from ssme_detect.core.plant import Plant
@@ -52,8 +52,8 @@ MIN_SAMPLES = 76
 BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 0.3), (0.3, 1.0), (1.0, 3.0), (3.0, 12.5))
 
 
-@dataclass(frozen=True)
-class GapWhere:
+@dataclass(frozen=True, eq=False)
+class GapWhere(DeprecatedDictAccess):
     """Where the gap lies (the first part of :func:`diagnose_gap`'s answer).
 
     Attributes
@@ -93,14 +93,8 @@ class GapWhere:
         """The ``where`` block of the gap's JSON."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
-    def __getitem__(self, key: str) -> Any:
-        warnings.warn(
-            f"GapResult.where[{key!r}]: where is a GapWhere since 0.3 (reading it as a dict "
-            f"goes in 0.4); use where.{key} or where.to_dict()",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return self.to_dict()[key]
+    def _as_dict(self) -> dict[str, Any]:
+        return self.to_dict()
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,6 +214,11 @@ def diagnose_gap(
     if (sim is None) == (simulator is None):
         raise ConfigError("give exactly one of sim (paired runs) or simulator (a model to re-run)")
     if isinstance(simulator, Plant):
+        if engine:
+            raise ConfigError(
+                "engine=True tests process effects inside the engine model "
+                "(gap.simulators.EngineSimulator); a Plant is re-run as it is: give engine=False"
+            )
         simulator = plant_simulator(simulator, real)
     if not (isinstance(max_leftover, int | float) and 0 < max_leftover <= 1):
         raise ConfigError(f"max_leftover must be in (0, 1]; got {describe(max_leftover)}")

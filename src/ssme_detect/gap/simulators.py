@@ -208,8 +208,15 @@ def linked_simulator(path: str, real: RealRuns, schedule_tau_s: float = 0.5) -> 
     return run
 
 
-def plant_simulator(plant: Plant, real: RealRuns, *, name: str = "simulator") -> Simulator:
+def plant_simulator(
+    plant: Plant, real: RealRuns, *, name: str = "simulator", seed: int = 0
+) -> Simulator:
     """``plant.simulate`` as the gap tool's simulator of ``real``'s runs.
+
+    The gap tool re-runs its simulator many times (each candidate effect, the held-out
+    runs) and needs the same answer for the same inputs: a plant with randomness of its own
+    (sensor noise) draws it from ``seed`` afresh on every call, so the calls agree; a
+    noise-free plant (an identified model) is unaffected.
 
     Raises
     ------
@@ -235,7 +242,7 @@ def plant_simulator(plant: Plant, real: RealRuns, *, name: str = "simulator") ->
         )
 
     def run(u: np.ndarray) -> np.ndarray:
-        return np.asarray(plant.simulate(u), dtype=np.float64)
+        return np.asarray(plant.simulate(u, rng=np.random.default_rng(seed)), dtype=np.float64)
 
     return run
 

@@ -108,7 +108,9 @@ class PlantModel:
         self, u: np.ndarray, *, rng: np.random.Generator | int | None = None
     ) -> np.ndarray:
         """The model's outputs for inputs ``u`` ``(N, m)`` or ``(R, N, m)``, from the steady
-        state of ``u[0]`` (module notes); noise-free, so ``rng`` is not used."""
+        state of ``u[0]`` (module notes); noise-free, so ``rng`` is not used. A time-series
+        model (no inputs) answers its mean output :math:`\bar y` at every sample: the
+        prediction of its outputs from no inputs."""
         del rng
         arr = np.asarray(u, dtype=np.float64)
         single = arr.ndim == 2
@@ -124,6 +126,12 @@ class PlantModel:
         mod = self.model
         u0 = mod.operating_point[1]
         a, b, c = mod.a, mod.b, mod.c
+        rho = float(np.max(np.abs(np.linalg.eigvals(a)))) if a.size else 0.0
+        if rho >= 1.0 - 1e-9:
+            raise DataError(
+                f"this model is not stable (spectral radius {rho:.6g}): it has no steady state "
+                "to start from; identify it with stability='constrain'"
+            )
         if m:
             x = np.linalg.solve(np.eye(a.shape[0]) - a, b @ (batch[:, 0] - u0).T).T
         else:
