@@ -253,7 +253,8 @@ def test_gap_refuses_bad_real_data_in_one_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], t: np.ndarray,
     edit: tuple[str, str] | None, parts: list[str],
 ) -> None:  # fmt: skip
-    argv = _real_and_sim(tmp_path, t, edit)
+    # the model's interval given: data that step by 40 s are 40 ms data read as seconds
+    argv = [*_real_and_sim(tmp_path, t, edit), "--dt", "0.04"]
     before = {p: p.read_bytes() for p in tmp_path.rglob("*.csv")}
     assert main(argv) == 2
     _one_error(capsys, *parts)

@@ -31,12 +31,12 @@ def model() -> PlantModel:
     return identify_plant(plant, plant.u0, [2.0, 1.0], n_samples=1500, n_runs=2, max_index=2)
 
 
-def _inputs(model: PlantModel, n_runs: int, n: int, seed: int) -> np.ndarray:
-    """Steps and ramps about the operating input, a new level every 50 samples."""
+def _inputs(model: PlantModel, n_runs: int, n: int, seed: int, hold: int = 50) -> np.ndarray:
+    """Steps about the operating input, a new level every ``hold`` samples."""
     rng = np.random.default_rng(seed)
     u0 = model.model.operating_point[1]
-    levels = rng.uniform(-2.0, 2.0, size=(n_runs, n // 50 + 1, u0.size))
-    return u0 + np.repeat(levels, 50, axis=1)[:, :n]
+    levels = rng.uniform(-2.0, 2.0, size=(n_runs, n // hold + 1, u0.size))
+    return u0 + np.repeat(levels, hold, axis=1)[:, :n]
 
 
 def test_a_plant_model_is_a_plant_started_in_steady_state(model: PlantModel) -> None:
@@ -69,8 +69,8 @@ def test_an_unstable_model_has_no_steady_state_to_start_from(model: PlantModel) 
         replace(model, model=unstable).simulate(np.zeros((10, 2)))
 
 
-def _real(model: PlantModel, n_runs: int = 6, n: int = 600) -> RealRuns:
-    u = _inputs(model, n_runs, n, seed=3)
+def _real(model: PlantModel, n_runs: int = 6, n: int = 600, hold: int = 50) -> RealRuns:
+    u = _inputs(model, n_runs, n, seed=3, hold=hold)
     y = model.simulate(u)
     y[:, :, 1] += BIAS
     y += SIGMA * np.random.default_rng(4).standard_normal(y.shape)
@@ -141,3 +141,47 @@ def test_gap_command_line_with_a_plant_model(model: PlantModel, tmp_path: Path) 
     assert (doc["verdict"], doc["verdict_channel"]) == ("sensor-bias", "p1")
     se = SIGMA / np.sqrt(4 * 600)  # as in the test above
     assert abs(doc["ranking"][0]["params"]["bias"] - BIAS) <= 4 * se
+
+
+def _folder(real: RealRuns, folder: Path, time: str = "t_s") -> Path:
+    folder.mkdir()
+    for i, name in enumerate(real.names):
+        cols = {time: real.t_s}
+        cols |= {c: real.u[i, :, j] for j, c in enumerate(real.inputs)}
+        cols |= {c: real.y[i, :, j] for j, c in enumerate(real.outputs)}
+        pd.DataFrame(cols).to_csv(folder / f"{name}.csv", index=False)
+    return folder
+
+
+def test_gap_options_for_a_users_data(model: PlantModel, tmp_path: Path) -> None:
+    """--heldout, --noise (given or estimated), --time-column: each changes what it says."""
+    from ssme_detect.cli import main
+    from ssme_detect.gap.noise import estimate_noise_sd
+
+    path = model.save(tmp_path / "model.sdm")
+    real = _real(model, n=1200, hold=200)  # holds long enough to settle (below)
+    folder = _folder(real, tmp_path / "real", time="clock")
+    base = ["gap", "--real", str(folder), "--model", f"plant:{path}", "--time-column", "clock",
+            "--quiet"]  # fmt: skip
+    out = tmp_path / "a.json"
+    assert main([*base, "--heldout", "run1,run4", "--noise", "p0=0.05,p1=0.05",
+                 "--json", str(out)]) == 0  # fmt: skip
+    doc = json.loads(out.read_text())
+    assert doc["heldout_runs"] == ["run1", "run4"]
+    assert {v["source"] for v in doc["noise"].values()} == {"given (--noise)"}
+    out = tmp_path / "b.json"
+    assert main([*base, "--heldout", "run[05]", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["heldout_runs"] == ["run0", "run5"]
+    # estimated from the steady halves of the 200-sample input holds (6 per run): the
+    # spread of the six runs' estimates gives the standard error of their mean; the model
+    # (spectral radius 0.9) settles to 0.9^100 = 3e-5 of a step in the first half of a
+    # hold, a drift far below the noise's difference SD (0.07); with 50-sample holds it
+    # would not (0.9^25 = 7 %: the estimate comes out 27 % high)
+    per_run = [estimate_noise_sd(real.subset([i]))["p0"].sd for i in range(real.n_runs)]
+    se = float(np.std(per_run, ddof=1) / np.sqrt(len(per_run)))
+    assert doc["noise"]["p0"]["source"] == "estimated from the steady stretches of the real runs"
+    assert abs(np.mean(per_run) - SIGMA) <= 4 * se
+    assert abs(doc["noise"]["p0"]["sd"] - SIGMA) <= 4 * se
+    assert main([*base, "--heldout", "nothing*"]) == 2
+    assert main([*base, "--noise", "p9=1"]) == 2

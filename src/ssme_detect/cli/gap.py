@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, cast
 
@@ -10,7 +11,6 @@ import typer
 from ssme_detect.cli._app import app
 from ssme_detect.cli._common import SEED_MAX, JsonOpt, QuietOpt, emit, jobs_of, pairs, session
 from ssme_detect.core.errors import ConfigError, DataError, describe
-from ssme_detect.engine.channels import SAMPLE_INTERVAL_S
 
 
 def _channel_defaults(
@@ -19,8 +19,9 @@ def _channel_defaults(
     inputs: str | None,
     outputs: str | None,
     dt: float | None,
-) -> tuple[str, str, float]:
-    """--inputs, --outputs and --dt as given, else a plant model's, else the SSME's."""
+) -> tuple[str, str, float | None]:
+    """--inputs, --outputs and --dt as given, else a plant or linked model's, else the
+    SSME's names and the data's own interval (None)."""
     if model is not None and model.startswith("plant:") and path is not None:
         from ssme_detect.workflow.model import load_plant_model
 
@@ -30,11 +31,68 @@ def _channel_defaults(
             ",".join(pm.outputs) if outputs is None else outputs,
             pm.dt if dt is None else dt,
         )
+    if model is not None and model.startswith("linked:") and path is not None and dt is None:
+        from ssme_detect.ident.linked import LinkedModel
+
+        try:
+            dt = LinkedModel.load(path).dt
+        except DataError as exc:  # the saved model's own message, with the option
+            raise DataError(f"--model {model!r}: {exc}") from None
     return (
         "opov_cmd_deg,fpov_cmd_deg" if inputs is None else inputs,
         "pc_psia,mr,s_hpft_rpm,s_hpot_rpm" if outputs is None else outputs,
-        SAMPLE_INTERVAL_S if dt is None else dt,
+        dt,
     )
+
+
+def _heldout(text: str) -> str | list[str]:
+    """--heldout: one glob pattern, or run names, comma-separated."""
+    if any(c in text for c in "*?["):
+        return text.strip()
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise ConfigError(f"--heldout must name runs or give a pattern; got {describe(text)}")
+    return names
+
+
+def _noise_levels(
+    text: str | None, runs: Any, ssme_sd: Mapping[str, float]
+) -> dict[str, dict[str, Any]]:
+    """The noise SD of each output and where it comes from (given, the SSME's, estimated)."""
+    from ssme_detect.gap.noise import estimate_noise_sd
+
+    given: dict[str, float] = {}
+    if text is not None and text.strip() != "estimate":
+        for ch, value in pairs(text, "--noise").items():
+            if ch not in runs.outputs:
+                raise ConfigError(
+                    f"--noise names {ch!r}, which is not among the --outputs {list(runs.outputs)}"
+                )
+            try:
+                sd = float(value)
+            except ValueError:
+                sd = float("nan")
+            if not (sd > 0 and sd < float("inf")):
+                raise ConfigError(f"--noise {ch}={value}: a noise SD must be a number > 0")
+            given[ch] = sd
+    out: dict[str, dict[str, Any]] = {}
+    estimated = estimate_noise_sd(runs)
+    for ch in runs.outputs:
+        if ch in given:
+            out[ch] = {"sd": given[ch], "source": "given (--noise)"}
+        elif ch in ssme_sd and text is None:
+            out[ch] = {"sd": float(ssme_sd[ch]), "source": "the SSME's sensor model"}
+        elif estimated[ch].sd > 0:
+            how = (
+                "estimated from the steady stretches of the real runs"
+                if estimated[ch].method == "steady"
+                else "estimated from the real runs' second differences (an upper bound where "
+                "the signal moves fast between samples)"
+            )
+            out[ch] = {"sd": estimated[ch].sd, "source": how, "differences": estimated[ch].n}
+        else:
+            out[ch] = {"sd": None, "source": "not estimable (no sample-to-sample variation)"}
+    return out
 
 
 @app.command()
@@ -68,14 +126,33 @@ def gap(
     units: Annotated[
         str | None, typer.Option(help="COLUMN=FILE_UNIT:MODEL_UNIT,... e.g. pc_psia=kPa:psia.")
     ] = None,
+    sim_rename: Annotated[
+        str | None, typer.Option(help="FILE_NAME=NAME,... column renames of the --sim files.")
+    ] = None,
+    time_column: Annotated[str, typer.Option(help="The files' time column.")] = "t_s",
     time_unit: Annotated[
-        str, typer.Option(help="Unit of the files' t_s column: s, ms, us or min.")
+        str, typer.Option(help="Unit of the files' time column: s, ms, us or min.")
     ] = "s",
     dt: Annotated[
         float | None,
         typer.Option(
-            help="The model's sample interval [s] [default: a plant model's, else the SSME's "
-            f"{SAMPLE_INTERVAL_S:g}]."
+            help="The grid's sample interval [s]; runs sampled otherwise are resampled "
+            "(anti-aliased) onto it [default: a plant or linked model's own, else the data's]."
+        ),
+    ] = None,
+    heldout: Annotated[
+        str | None,
+        typer.Option(
+            help="Held-out runs: names (comma-separated) or one glob pattern [default: every "
+            "third run in name order]."
+        ),
+    ] = None,
+    noise: Annotated[
+        str | None,
+        typer.Option(
+            help="Sensor noise SD per output, CHANNEL=SD,..., or 'estimate' [default: the SSME "
+            "sensor model for its channels when --model is engine or linked, else estimated "
+            "from the real runs' second differences]."
         ),
     ] = None,
     region: Annotated[str | None, typer.Option(help="Output whose bins define regions.")] = None,
@@ -92,8 +169,8 @@ def gap(
 ) -> None:
     """Diagnose the sim-to-real gap: where it lies, which effect causes it, how far it shrinks.
 
-    --rename, --units and --time-unit describe the real files; paired --sim files use the
-    model's names and units.
+    --rename, --units, --time-column and --time-unit describe the real files; paired --sim
+    files use the model's units, the same time column and --sim-rename.
     """
     from ssme_detect.core.intake import TIME_UNITS, read_runs
     from ssme_detect.core.progress import stage
@@ -118,7 +195,7 @@ def gap(
         why = "is not a file" if model_path.exists() else "does not exist"
         raise ConfigError(f"--model {model!r}: {str(model_path)!r} {why}")
     inputs, outputs, dt = _channel_defaults(model, model_path, inputs, outputs, dt)
-    if not dt > 0 or dt != dt:
+    if dt is not None and (not dt > 0 or dt != dt):
         raise ConfigError(f"--dt must be a sample interval > 0 s; got {dt:g}")
     if time_unit not in TIME_UNITS:
         raise ConfigError(
@@ -167,6 +244,18 @@ def gap(
         )
     in_paths = {"--real": real, "--sim": sim, "--model": model_path}
     with session(quiet, files={"--json": json_path}, folders={"--report": report}, inputs=in_paths):
+        sim_runs = None
+        if sim is not None:  # the simulator's side sets the grid unless --dt does
+            stage(f"reading the simulated runs ({sim})")
+            sim_runs = read_runs(
+                sim,
+                inputs=ins,
+                outputs=outs,
+                dt=dt,
+                time_column=time_column,
+                rename=pairs(sim_rename, "--sim-rename"),
+            )
+            dt = sim_runs.dt
         stage(f"reading the real runs ({real})")
         real_runs = read_runs(
             real,
@@ -174,10 +263,14 @@ def gap(
             outputs=outs,
             dt=dt,
             time_unit=time_unit,
+            time_column=time_column,
             rename=pairs(rename, "--rename"),
             units=conv,
         )
-        noise = {c: DEFAULT_NOISE[c] ** 2 for c in outs if c in DEFAULT_NOISE}
+        ssme = model is not None and (model == "engine" or model.startswith("linked:"))
+        noise_doc = _noise_levels(noise, real_runs, DEFAULT_NOISE if ssme else {})
+        noise_var = {c: v["sd"] ** 2 for c, v in noise_doc.items() if v["sd"]}
+        held = None if heldout is None else _heldout(heldout)
         if model is not None:
             try:
                 simulator, is_engine = model_simulator(model, real_runs)
@@ -187,18 +280,23 @@ def gap(
                 real_runs,
                 simulator=simulator,
                 engine=is_engine,
-                noise_var=noise,
+                noise_var=noise_var,
                 region=region,
                 max_leftover=max_leftover,
+                heldout=held,
             )
         else:  # exactly one of --sim and --model was checked above
-            stage(f"reading the simulated runs ({sim})")
-            sim_runs = read_runs(cast(Path, sim), inputs=ins, outputs=outs, dt=dt)
             result = diagnose_gap(
-                real_runs, sim=sim_runs, noise_var=noise, region=region, max_leftover=max_leftover
+                real_runs,
+                sim=cast(Any, sim_runs),
+                noise_var=noise_var,
+                region=region,
+                max_leftover=max_leftover,
+                heldout=held,
             )
         doc = result.to_dict()
         doc["intake"] = real_runs.report
+        doc["noise"] = noise_doc
         config = {
             "command": "gap",
             "real": str(real),
@@ -206,8 +304,11 @@ def gap(
             "model": model,
             "inputs": list(ins),
             "outputs": list(outs),
-            "dt": dt,
+            "dt": real_runs.dt,
+            "time_column": time_column,
             "time_unit": time_unit,
+            "heldout": heldout,
+            "noise": noise,
         }
         emit(json_path, doc, config)
         if report is not None:

@@ -1,12 +1,18 @@
 r"""Intake of real test data: files, column names, units, the model's sample grid, dropouts.
 
 Real runs come as CSV files (one run per file, or a folder of them) or as one Parquet
-file with a ``run`` column; each holds ``t_s`` and the input and output columns.
-:func:`read_runs` renames columns (``rename``), converts units (``units``, see
-:mod:`~ssme_detect.core.units`), and resamples every run onto the model's grid
-:math:`t_k = k\,\Delta t` from the run's first sample, by linear interpolation between
-valid samples. A grid point is a *dropout* (NaN) where the nearest valid samples on
-either side are more than ``max_gap_s`` apart (by default 2.5 of the run's median
+file with a ``run`` column; each holds a time column (``t_s`` unless ``time_column`` names
+another) and the input and output columns. :func:`read_runs` renames columns (``rename``),
+converts units (``units``, see :mod:`~ssme_detect.core.units`), and puts every run on the
+grid :math:`t_k = k\,\Delta t` from the run's first sample, by linear interpolation between
+valid samples. :math:`\Delta t` is the data's own interval (the median step of the time
+column; every run's must agree within 0.1 %) unless ``dt`` is given. A ``dt`` that differs
+from a run's own interval resamples it, with a :class:`ResampleWarning`; onto a coarser grid
+the outputs are first low-passed (an 8th-order Butterworth filter run forwards and
+backwards, cut-off at 80 % of the new Nyquist frequency, :math:`0.4/\Delta t`), so that what
+the new grid cannot carry does not fold back into it as aliases. Inputs are commands held
+between samples and are not filtered. A grid point is a *dropout* (NaN) where the nearest
+valid samples on either side are more than ``max_gap_s`` apart (by default 2.5 of the run's median
 sample interval), or the value there is missing; an input dropout is held at its last
 value (the commands keep acting), an output dropout stays NaN and is left out of every
 statistic. Runs of different lengths are padded with NaN to the longest.
@@ -14,6 +20,7 @@ statistic. Runs of different lengths are padded with NaN to the longest.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +33,16 @@ from ssme_detect.core.fileio import check_csv_header
 from ssme_detect.core.units import convert
 from ssme_detect.core.validate import check_memory, check_positive
 
-__all__ = ["MAX_UPSAMPLE", "TIME_UNITS", "RealRuns", "hold_gaps", "read_runs", "resample"]
+__all__ = [
+    "MAX_UPSAMPLE",
+    "TIME_UNITS",
+    "RealRuns",
+    "ResampleWarning",
+    "anti_alias",
+    "hold_gaps",
+    "read_runs",
+    "resample",
+]
 
 TIME_UNITS: dict[str, float] = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
 """Units the time column may be in, with their factor to seconds."""
@@ -34,6 +50,14 @@ TIME_UNITS: dict[str, float] = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
 MAX_UPSAMPLE = 10.0
 """Largest ratio of a run's own median sample interval to the model's that is resampled:
 beyond it the time column is more likely in another unit than the data that slow."""
+
+
+class ResampleWarning(UserWarning):
+    """The runs were resampled onto an interval other than their own."""
+
+
+#: Runs whose median intervals differ by more than this share are on different grids.
+INTERVAL_RTOL = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,6 +150,35 @@ def resample(
     return grid, out
 
 
+def anti_alias(x: np.ndarray, step: float, dt: float) -> tuple[np.ndarray, float]:
+    r"""``x`` ``(n, c)`` sampled every ``step`` low-passed for a grid of ``dt > step``.
+
+    An 8th-order Butterworth low-pass at :math:`0.4/\Delta t` (80 % of the new Nyquist
+    frequency), run forwards and backwards (zero phase, :func:`scipy.signal.sosfiltfilt`).
+    Gaps (NaN) are bridged by linear interpolation for the filter and stay NaN. Returns the
+    filtered values and the cut-off [Hz].
+    """
+    from scipy.signal import butter, sosfiltfilt
+
+    cutoff = 0.4 / dt
+    sos = butter(8, cutoff, fs=1.0 / step, output="sos")
+    out = np.array(x, dtype=np.float64, copy=True)
+    k = np.arange(out.shape[0])
+    for j in range(out.shape[1]):
+        ok = np.isfinite(out[:, j])
+        if ok.sum() < 2:
+            continue
+        filled = np.interp(k, k[ok], out[ok, j])
+        pad = min(3 * (2 * sos.shape[0] + 1), filled.size - 1)
+        out[:, j] = np.where(ok, sosfiltfilt(sos, filled, padlen=pad), np.nan)
+    return out, float(cutoff)
+
+
+def _own_interval(t: np.ndarray) -> float:
+    steps = np.diff(t[np.isfinite(t)])
+    return float(np.median(steps)) if steps.size else float("nan")
+
+
 def hold_gaps(x: np.ndarray) -> np.ndarray:
     """``x`` ``(N,)`` with every gap (non-finite sample) holding the last valid value, and
     the leading gap the first one; ``x`` unchanged if it holds no valid sample."""
@@ -148,6 +201,22 @@ def _hold(u: np.ndarray) -> tuple[np.ndarray, int]:
             raise DataError(f"input column {j} holds no valid sample")
         out[:, j] = hold_gaps(out[:, j])
     return out, n_missing
+
+
+def _common_interval(own: Mapping[str, float]) -> float:
+    """The runs' one interval: their median steps must agree within :data:`INTERVAL_RTOL`."""
+    ok = {k: v for k, v in own.items() if np.isfinite(v) and v > 0}
+    if not ok:
+        raise DataError("the time column does not increase in any run: it gives no interval")
+    ref = float(np.median(list(ok.values())))
+    off = {k: v for k, v in ok.items() if abs(v - ref) > INTERVAL_RTOL * ref}
+    if off:
+        shown = ", ".join(f"{k!r} {v:g} s" for k, v in list(off.items())[:4])
+        raise DataError(
+            f"the runs are sampled at different intervals (most every {ref:g} s; {shown}): "
+            "give dt to resample them onto one grid"
+        )
+    return ref
 
 
 def _check_grid(name: str, t: np.ndarray, dt: float, n_cols: int, time_unit: str) -> None:
@@ -213,12 +282,13 @@ def read_runs(
     *,
     inputs: Sequence[str],
     outputs: Sequence[str],
-    dt: float,
+    dt: float | None = None,
     rename: Mapping[str, str] | None = None,
     units: Mapping[str, tuple[str, str]] | None = None,
     run_column: str = "run",
     max_gap_s: float | None = None,
     time_unit: str = "s",
+    time_column: str = "t_s",
 ) -> RealRuns:
     """Read real runs and put them on the model's grid (see the module notes).
 
@@ -229,7 +299,9 @@ def read_runs(
     inputs, outputs
         The input and output columns (after ``rename``); no inputs for a time series.
     dt
-        The model's sample interval [s].
+        The grid's sample interval [s]; the data's own when None (module notes). Given and
+        different from a run's own, the run is resampled (:class:`ResampleWarning`;
+        outputs anti-aliased onto a coarser grid).
     rename
         ``{name in the file: name to use}``.
     units
@@ -239,13 +311,16 @@ def read_runs(
         The run column of a Parquet file.
     max_gap_s
         Longest gap between valid samples that is interpolated over [s].
+    time_column
+        The time column (after ``rename``); it is called ``t_s`` in ``units`` and the
+        report.
     time_unit
-        Unit of the ``t_s`` column: one of :data:`TIME_UNITS`. A run whose median interval
+        Unit of the time column: one of :data:`TIME_UNITS`. A run whose median interval
         is more than :data:`MAX_UPSAMPLE` times ``dt`` is refused (a time column in
         milliseconds read as seconds would be resampled a thousandfold), and so is one
         whose grid would not fit in :func:`~ssme_detect.core.validate.memory_budget`.
     """
-    dt = check_positive("dt", dt)
+    given_dt = None if dt is None else check_positive("dt", dt)
     if time_unit not in TIME_UNITS:
         raise ConfigError(f"time_unit must be one of {list(TIME_UNITS)}; got {describe(time_unit)}")
     if "t_s" in dict(units or {}) and time_unit != "s":
@@ -264,8 +339,16 @@ def read_runs(
         )
     mapping = dict(rename or {})
     conv = dict(units or {})
-    names, grids, us, ys, report = [], [], [], [], []
-    for name, df in _frames(Path(path), run_column):
+    frames = _frames(Path(path), run_column)
+    if time_column != "t_s":
+        for name, df in frames:
+            if time_column not in df.rename(columns=mapping).columns:
+                raise DataError(
+                    f"run {name!r} has no time column {time_column!r}; it has {list(df.columns)}"
+                )
+        mapping = {**mapping, time_column: "t_s"}
+    raw = []
+    for name, df in frames:
         df = df.rename(columns=mapping)
         dup = sorted({c for c in df.columns if list(df.columns).count(c) > 1})
         if dup:
@@ -293,16 +376,31 @@ def read_runs(
             j = need.index(col)
             arr[:, j] = convert(arr[:, j], str(pair[0]), str(pair[1]))
             applied[col] = f"{pair[0]} -> {pair[1]}"
+        raw.append((name, arr, applied))
+    own = {name: _own_interval(arr[:, 0]) for name, arr, _ in raw}
+    dt = given_dt if given_dt is not None else _common_interval(own)
+    names, grids, us, ys, report = [], [], [], [], []
+    resampled = []
+    n_in = len(ins)
+    for name, arr, applied in raw:
+        need_cols = arr.shape[1]
         t_ok = arr[np.isfinite(arr[:, 0]), 0]
         if t_ok.size >= 2 and np.all(np.diff(t_ok) > 0):  # resample() explains the rest
-            _check_grid(name, t_ok, dt, len(need) - 1, time_unit)
+            _check_grid(name, t_ok, dt, need_cols - 1, time_unit)
+        step = own[name]
+        cutoff = None
+        if np.isfinite(step) and abs(step - dt) > INTERVAL_RTOL * dt:
+            resampled.append(name)
+            if dt > step and arr.shape[0] > 1 and np.all(np.diff(t_ok) > 0):
+                filtered, cutoff = anti_alias(arr[:, 1 + n_in :], step, dt)
+                arr = np.concatenate([arr[:, : 1 + n_in], filtered], axis=1)
         grid, vals = resample(arr[:, 0], arr[:, 1:], dt, max_gap_s)
         if grid.size < 2:
             raise DataError(
                 f"run {name!r} spans {arr[-1, 0] - arr[0, 0]:g} s, less than dt = {dt:g} s"
             )
-        u, n_held = _hold(vals[:, : len(ins)])
-        y = vals[:, len(ins) :]
+        u, n_held = _hold(vals[:, :n_in])
+        y = vals[:, n_in:]
         names.append(name)
         grids.append(grid)
         us.append(u)
@@ -313,10 +411,26 @@ def read_runs(
                 "samples_in": int(arr.shape[0]),
                 "dt_in_s": float(np.median(np.diff(arr[:, 0]))),
                 "samples": int(grid.size),
+                "resampled": name in resampled,
+                "anti_alias_hz": cutoff,
                 "output_dropouts": int(np.isnan(y).sum()),
                 "input_dropouts_held": n_held,
                 "units": applied,
             }
+        )
+    if resampled:
+        steps = sorted({f"{own[k]:g}" for k in resampled})
+        warnings.warn(
+            ResampleWarning(
+                f"{len(resampled)} of {len(raw)} runs resampled from their own interval "
+                f"({', '.join(steps)} s) onto dt = {dt:g} s"
+                + (
+                    f"; their outputs low-passed at {0.4 / dt:g} Hz first (anti-alias)"
+                    if any(dt > own[k] for k in resampled)
+                    else ""
+                )
+            ),
+            stacklevel=2,
         )
     n = max(g.size for g in grids)
     r = len(names)

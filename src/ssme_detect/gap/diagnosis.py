@@ -127,12 +127,36 @@ class GapResult:
         }
 
 
-def _split(n: int, every: int) -> tuple[list[int], list[int]]:
+def _split(
+    names: Sequence[str], every: int, heldout: Sequence[str] | str | None = None
+) -> tuple[list[int], list[int]]:
+    """Calibration and held-out run indices: ``heldout`` names or a glob pattern, else every
+    ``every``-th run in name order (the last one when there are fewer)."""
+    import fnmatch
+
+    n = len(names)
     if n < 2:
         raise DataError(
             f"the gap diagnosis needs at least 2 runs (calibration and held-out); got {n}"
         )
-    held = list(range(every - 1, n, every)) or [n - 1]
+    if heldout is None:
+        held = list(range(every - 1, n, every)) or [n - 1]
+    elif isinstance(heldout, str) and any(c in heldout for c in "*?["):
+        held = [i for i, name in enumerate(names) if fnmatch.fnmatchcase(name, heldout)]
+        if not held:
+            raise ConfigError(
+                f"heldout: the pattern {heldout!r} matches none of the runs {list(names)}"
+            )
+    else:
+        wanted = [heldout] if isinstance(heldout, str) else list(heldout)
+        unknown = [w for w in wanted if w not in names]
+        if unknown:
+            raise ConfigError(f"heldout names runs {unknown} that are not among {list(names)}")
+        held = sorted({names.index(w) for w in wanted})
+    if len(held) == n:
+        raise ConfigError(
+            f"heldout leaves no run to calibrate on: it takes all {n} runs {list(names)}"
+        )
     cal = [i for i in range(n) if i not in held]
     return cal, held
 
@@ -169,6 +193,7 @@ def diagnose_gap(
     noise_var: Mapping[str, float] | None = None,
     region: str | None = None,
     heldout_every: int = 3,
+    heldout: Sequence[str] | str | None = None,
     exclude: Sequence[str] = (),
     max_lag_s: float = 1.0,
     pairs: bool = True,
@@ -195,7 +220,9 @@ def diagnose_gap(
         The output whose quantile bins define the operating regions (by default Pc and MR
         where the runs have them, else the first output).
     heldout_every
-        Every this-many-th run is held out.
+        Every this-many-th run (in name order) is held out, unless ``heldout`` says which.
+    heldout
+        The held-out runs: their names, or one glob pattern (``"run1*"``).
     exclude
         Effects left out of the library (for leave-one-effect-out checks).
     max_lag_s
@@ -250,6 +277,7 @@ def diagnose_gap(
     if empty:
         raise DataError(f"output columns {empty} hold no valid sample in any run")
     _refuse_constant(real)
+    cal, held = _split(real.names, heldout_every, heldout)  # before any work
     from ssme_detect.core.progress import stage
 
     where: dict[str, Any] = {}
@@ -308,7 +336,6 @@ def diagnose_gap(
     }
     where["whiteness"] = correlations(e, real.u)
 
-    cal, held = _split(real.n_runs, heldout_every)
     cands, untested = candidates(
         real.inputs, real.outputs, resimulate=simulator is not None, engine=engine, exclude=exclude
     )

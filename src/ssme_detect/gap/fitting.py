@@ -50,7 +50,8 @@ def fit_theta(
 
     def misfit(pred: np.ndarray) -> float:
         rss, _ = channel_rss(real, pred)
-        return float(np.sum(rss * weights))
+        with np.errstate(over="ignore"):  # a candidate far off its data: +inf, the worst
+            return float(np.sum(rss * weights))
 
     def cost(theta: float) -> float:
         return misfit(run(theta))

@@ -116,7 +116,9 @@ def fit_model_error(
     dof = max(phi_all.shape[0] - phi_all.shape[1], 1)
     sigma2 = ((e_all - fitted) ** 2).sum(axis=0) / dof
     var_e = e_all.var(axis=0)
-    explained = np.where(var_e > 0, 1.0 - ((e_all - fitted) ** 2).mean(axis=0) / var_e, 0.0)
+    mse = ((e_all - fitted) ** 2).mean(axis=0)
+    ratio = np.divide(mse, var_e, out=np.ones_like(mse), where=var_e > 0)
+    explained = np.where(var_e > 0, 1.0 - ratio, 0.0)
     freq = np.linspace(0.0, 0.5 / dt, n_freq)
     basis = np.exp(-2j * np.pi * freq[:, None] * np.arange(n_taps)[None, :] * dt)  # (F, n_taps)
     rng = np.random.default_rng(seed)

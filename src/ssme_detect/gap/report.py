@@ -49,6 +49,16 @@ def gap_markdown(doc: dict[str, Any]) -> str:
         "",
         "Residual whiteness (Ljung-Box p, 25 lags): "
         + ", ".join(f"`{ch}` {p:.2g}" for ch, p in zip(w["channels"], pvals, strict=True)),
+    ]
+    if doc.get("noise"):
+        lines += [
+            "",
+            "Sensor noise SD: "
+            + "; ".join(
+                f"`{ch}` {_f(v['sd'], '{:.4g}')} ({v['source']})" for ch, v in doc["noise"].items()
+            ),
+        ]
+    lines += [
         "",
         "## Which",
         "",

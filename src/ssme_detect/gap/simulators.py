@@ -192,6 +192,11 @@ def linked_simulator(path: str, real: RealRuns, schedule_tau_s: float = 0.5) -> 
     from ssme_detect.residuals.generators import StateSpaceModel
 
     lm = LinkedModel.load(path)
+    if abs(lm.dt - real.dt) > 1e-3 * lm.dt:
+        raise ConfigError(
+            f"the linked model is sampled every {lm.dt:g} s and the runs every {real.dt:g} s; "
+            f"resample them onto its interval (--dt {lm.dt:g})"
+        )
     if lm.n_inputs != len(real.inputs) or lm.n_outputs != len(real.outputs):
         raise ConfigError(
             f"the linked model has {lm.n_inputs} inputs and {lm.n_outputs} outputs; the runs "
