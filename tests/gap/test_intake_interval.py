@@ -71,3 +71,29 @@ def test_a_time_column_of_another_name(tmp_path: Path) -> None:
     assert runs.dt == pytest.approx(0.1)
     with pytest.raises(DataError, match="has no time column 'clock'"):
         read_runs(tmp_path, inputs=["u"], outputs=["y"], time_column="clock")
+
+
+def test_what_the_filter_leaves_of_white_noise(tmp_path: Path) -> None:
+    """SD on the grid: sqrt(2 f_c B / f_s) of the raw noise (B the filter's noise bandwidth).
+
+    20,000 samples of unit white noise at 1 kHz onto 100 Hz (2,000 samples): the grid's
+    samples are nearly independent (the cut-off, 40 Hz, is near their Nyquist, 50 Hz), so the
+    sample SD's standard error is about factor / sqrt(2 n); 5 of them bound it (a little
+    correlation left widens it). Without the filter the noise keeps its level.
+    """
+    from ssme_detect.core.intake import anti_alias_noise_factor
+
+    rng = np.random.default_rng(4)
+    t = np.arange(20_000) * 1e-3
+    _write(tmp_path, "r", t, np.ones_like(t), rng.normal(size=t.size))
+    with pytest.warns(ResampleWarning):
+        runs = read_runs(tmp_path, inputs=["u"], outputs=["y"], dt=0.01)
+    factor = anti_alias_noise_factor(1e-3, 0.01)
+    assert factor == pytest.approx(np.sqrt(2 * 40 * 0.9435511338745911 / 1000))
+    assert runs.report[0]["noise_sd_factor"] == pytest.approx(factor)
+    y = runs.y[0, 100:-100, 0]
+    assert abs(np.std(y) - factor) <= 5 * factor / np.sqrt(2 * y.size)
+    with pytest.warns(ResampleWarning, match="not anti-aliased"):
+        raw = read_runs(tmp_path, inputs=["u"], outputs=["y"], dt=0.01, anti_alias=False)
+    z = raw.y[0, :, 0]
+    assert abs(np.std(z) - 1.0) <= 5 / np.sqrt(2 * z.size)

@@ -59,6 +59,8 @@ def _noise_levels(
     text: str | None, runs: Any, ssme_sd: Mapping[str, float]
 ) -> dict[str, dict[str, Any]]:
     """The noise SD of each output and where it comes from (given, the SSME's, estimated)."""
+    import numpy as np
+
     from ssme_detect.gap.noise import estimate_noise_sd
 
     given: dict[str, float] = {}
@@ -77,11 +79,18 @@ def _noise_levels(
             given[ch] = sd
     out: dict[str, dict[str, Any]] = {}
     estimated = estimate_noise_sd(runs)
+    # a level for the raw records, on a grid they were low-passed onto: what the filter leaves
+    factors = [float(r.get("noise_sd_factor", 1.0)) for r in runs.report] or [1.0]
+    factor = float(np.median(factors))
+    scaled = "" if factor == 1.0 else f", times {factor:.3g} for the anti-alias filter"
     for ch in runs.outputs:
         if ch in given:
-            out[ch] = {"sd": given[ch], "source": "given (--noise)"}
+            out[ch] = {"sd": given[ch] * factor, "source": f"given (--noise){scaled}"}
         elif ch in ssme_sd and text is None:
-            out[ch] = {"sd": float(ssme_sd[ch]), "source": "the SSME's sensor model"}
+            out[ch] = {
+                "sd": float(ssme_sd[ch]) * factor,
+                "source": f"the SSME's sensor model{scaled}",
+            }
         elif estimated[ch].sd > 0:
             how = (
                 "estimated from the steady stretches of the real runs"
@@ -140,6 +149,15 @@ def gap(
             "(anti-aliased) onto it [default: a plant or linked model's own, else the data's]."
         ),
     ] = None,
+    anti_alias: Annotated[
+        bool | None,
+        typer.Option(
+            "--anti-alias/--no-anti-alias",
+            help="Low-pass the outputs before resampling onto a coarser grid [default: when "
+            "--dt is given; a grid set by the --sim files or the model interpolates the raw "
+            "samples, so white noise stays white, with a warning].",
+        ),
+    ] = None,
     heldout: Annotated[
         str | None,
         typer.Option(
@@ -150,9 +168,10 @@ def gap(
     noise: Annotated[
         str | None,
         typer.Option(
-            help="Sensor noise SD per output, CHANNEL=SD,..., or 'estimate' [default: the SSME "
-            "sensor model for its channels when --model is engine or linked, else estimated "
-            "from the real runs' second differences]."
+            help="Sensor noise SD per output in the raw records, CHANNEL=SD,..., or 'estimate' "
+            "[default: the SSME "
+            "sensor model for its four channels (not with --model plant:), else estimated "
+            "from the real runs]."
         ),
     ] = None,
     region: Annotated[str | None, typer.Option(help="Output whose bins define regions.")] = None,
@@ -194,6 +213,7 @@ def gap(
     if model_path is not None and not model_path.is_file():
         why = "is not a file" if model_path.exists() else "does not exist"
         raise ConfigError(f"--model {model!r}: {str(model_path)!r} {why}")
+    filtered = anti_alias if anti_alias is not None else dt is not None
     inputs, outputs, dt = _channel_defaults(model, model_path, inputs, outputs, dt)
     if dt is not None and (not dt > 0 or dt != dt):
         raise ConfigError(f"--dt must be a sample interval > 0 s; got {dt:g}")
@@ -254,6 +274,7 @@ def gap(
                 dt=dt,
                 time_column=time_column,
                 rename=pairs(sim_rename, "--sim-rename"),
+                anti_alias=filtered,
             )
             dt = sim_runs.dt
         stage(f"reading the real runs ({real})")
@@ -266,8 +287,10 @@ def gap(
             time_column=time_column,
             rename=pairs(rename, "--rename"),
             units=conv,
+            anti_alias=filtered,
         )
-        ssme = model is not None and (model == "engine" or model.startswith("linked:"))
+        # the SSME's sensor model for its channels, unless the model is another plant's
+        ssme = model is None or not model.startswith("plant:")
         noise_doc = _noise_levels(noise, real_runs, DEFAULT_NOISE if ssme else {})
         noise_var = {c: v["sd"] ** 2 for c, v in noise_doc.items() if v["sd"]}
         held = None if heldout is None else _heldout(heldout)
@@ -309,6 +332,7 @@ def gap(
             "time_unit": time_unit,
             "heldout": heldout,
             "noise": noise,
+            "anti_alias": filtered,
         }
         emit(json_path, doc, config)
         if report is not None:

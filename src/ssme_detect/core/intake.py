@@ -10,7 +10,10 @@ column; every run's must agree within 0.1 %) unless ``dt`` is given. A ``dt`` th
 from a run's own interval resamples it, with a :class:`ResampleWarning`; onto a coarser grid
 the outputs are first low-passed (an 8th-order Butterworth filter run forwards and
 backwards, cut-off at 80 % of the new Nyquist frequency, :math:`0.4/\Delta t`), so that what
-the new grid cannot carry does not fold back into it as aliases. Inputs are commands held
+the new grid cannot carry does not fold back into it as aliases. The filter also takes most
+of the white sensor noise above the cut-off: a noise level given for the raw records is
+:func:`anti_alias_noise_factor` times smaller on the grid (``noise_sd_factor`` in the
+report), and the noise left is no longer quite white. Inputs are commands held
 between samples and are not filtered. A grid point is a *dropout* (NaN) where the nearest
 valid samples on either side are more than ``max_gap_s`` apart (by default 2.5 of the run's median
 sample interval), or the value there is missing; an input dropout is held at its last
@@ -39,6 +42,7 @@ __all__ = [
     "RealRuns",
     "ResampleWarning",
     "anti_alias",
+    "anti_alias_noise_factor",
     "hold_gaps",
     "read_runs",
     "resample",
@@ -150,6 +154,20 @@ def resample(
     return grid, out
 
 
+#: :math:`\int_0^\infty (1 + x^{16})^{-2} dx`: the equivalent noise bandwidth of
+#: :func:`anti_alias` over its cut-off (the 8th-order Butterworth run forwards and backwards
+#: has the power response :math:`(1 + (f/f_c)^{16})^{-2}`).
+ANTI_ALIAS_ENBW = 0.9435511338745911
+
+
+def anti_alias_noise_factor(step: float, dt: float) -> float:
+    r"""What :func:`anti_alias` leaves of white noise's standard deviation,
+    :math:`\sqrt{2 f_c B / f_s}` with :math:`f_c = 0.4/\Delta t`, :math:`f_s = 1/\text{step}`
+    and :math:`B` = :data:`ANTI_ALIAS_ENBW`: the share of the noise's band the filter passes.
+    """
+    return float(np.sqrt(min(1.0, 2.0 * (0.4 / dt) * ANTI_ALIAS_ENBW * step)))
+
+
 def anti_alias(x: np.ndarray, step: float, dt: float) -> tuple[np.ndarray, float]:
     r"""``x`` ``(n, c)`` sampled every ``step`` low-passed for a grid of ``dt > step``.
 
@@ -174,9 +192,20 @@ def anti_alias(x: np.ndarray, step: float, dt: float) -> tuple[np.ndarray, float
     return out, float(cutoff)
 
 
+_low_pass = anti_alias  # the function, under a name the argument does not shadow
+
+
 def _own_interval(t: np.ndarray) -> float:
-    steps = np.diff(t[np.isfinite(t)])
-    return float(np.median(steps)) if steps.size else float("nan")
+    """The run's sample interval: the median step, or for a uniform clock the span over the
+    steps; to 12 significant digits (decimal times in a file carry rounding of ~1e-16)."""
+    tt = t[np.isfinite(t)]
+    steps = np.diff(tt)
+    if not steps.size:
+        return float("nan")
+    step = float(np.median(steps))
+    if step > 0 and np.all(np.abs(steps - step) <= 1e-6 * step):
+        step = float(tt[-1] - tt[0]) / steps.size
+    return float(f"{step:.12g}")
 
 
 def hold_gaps(x: np.ndarray) -> np.ndarray:
@@ -289,6 +318,7 @@ def read_runs(
     max_gap_s: float | None = None,
     time_unit: str = "s",
     time_column: str = "t_s",
+    anti_alias: bool = True,
 ) -> RealRuns:
     """Read real runs and put them on the model's grid (see the module notes).
 
@@ -314,6 +344,10 @@ def read_runs(
     time_column
         The time column (after ``rename``); it is called ``t_s`` in ``units`` and the
         report.
+    anti_alias
+        Low-pass the outputs before resampling them onto a coarser grid (module notes).
+        False interpolates the raw samples: white noise then stays white and at its level,
+        but any signal above the new Nyquist frequency folds back into the grid.
     time_unit
         Unit of the time column: one of :data:`TIME_UNITS`. A run whose median interval
         is more than :data:`MAX_UPSAMPLE` times ``dt`` is refused (a time column in
@@ -391,8 +425,8 @@ def read_runs(
         cutoff = None
         if np.isfinite(step) and abs(step - dt) > INTERVAL_RTOL * dt:
             resampled.append(name)
-            if dt > step and arr.shape[0] > 1 and np.all(np.diff(t_ok) > 0):
-                filtered, cutoff = anti_alias(arr[:, 1 + n_in :], step, dt)
+            if anti_alias and dt > step and arr.shape[0] > 1 and np.all(np.diff(t_ok) > 0):
+                filtered, cutoff = _low_pass(arr[:, 1 + n_in :], step, dt)
                 arr = np.concatenate([arr[:, : 1 + n_in], filtered], axis=1)
         grid, vals = resample(arr[:, 0], arr[:, 1:], dt, max_gap_s)
         if grid.size < 2:
@@ -413,6 +447,7 @@ def read_runs(
                 "samples": int(grid.size),
                 "resampled": name in resampled,
                 "anti_alias_hz": cutoff,
+                "noise_sd_factor": 1.0 if cutoff is None else anti_alias_noise_factor(step, dt),
                 "output_dropouts": int(np.isnan(y).sum()),
                 "input_dropouts_held": n_held,
                 "units": applied,
@@ -425,7 +460,12 @@ def read_runs(
                 f"{len(resampled)} of {len(raw)} runs resampled from their own interval "
                 f"({', '.join(steps)} s) onto dt = {dt:g} s"
                 + (
-                    f"; their outputs low-passed at {0.4 / dt:g} Hz first (anti-alias)"
+                    (
+                        f"; their outputs low-passed at {0.4 / dt:g} Hz first (anti-alias)"
+                        if anti_alias
+                        else "; not anti-aliased: signal above the new Nyquist frequency "
+                        f"{0.5 / dt:g} Hz folds back"
+                    )
                     if any(dt > own[k] for k in resampled)
                     else ""
                 )
