@@ -78,7 +78,8 @@ def _noise_levels(
                 raise ConfigError(f"--noise {ch}={value}: a noise SD must be a number > 0")
             given[ch] = sd
     out: dict[str, dict[str, Any]] = {}
-    estimated = estimate_noise_sd(runs)
+    needs = [c for c in runs.outputs if c not in given and not (c in ssme_sd and text is None)]
+    estimated = estimate_noise_sd(runs, outputs=needs) if needs else {}
     # a level for the raw records, on a grid they were low-passed onto: what the filter leaves
     factors = [float(r.get("noise_sd_factor", 1.0)) for r in runs.report] or [1.0]
     factor = float(np.median(factors))

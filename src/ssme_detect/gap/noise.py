@@ -22,6 +22,7 @@ The report says which was used for each output.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,11 +66,16 @@ def _steady_rows(u: np.ndarray, min_hold: int) -> np.ndarray:
     return mask
 
 
-def estimate_noise_sd(runs: RealRuns, *, min_hold: int = 10) -> dict[str, NoiseEstimate]:
-    """The noise SD of every output of ``runs``, pooled over the runs (module notes)."""
+def estimate_noise_sd(
+    runs: RealRuns, *, outputs: Sequence[str] | None = None, min_hold: int = 10
+) -> dict[str, NoiseEstimate]:
+    """The noise SD of the ``outputs`` of ``runs`` (all by default), pooled over the runs
+    (module notes)."""
     out = {}
     steady = [_steady_rows(runs.u[i], min_hold) for i in range(runs.n_runs)]
-    for j, name in enumerate(runs.outputs):
+    names = runs.outputs if outputs is None else tuple(outputs)
+    for name in names:
+        j = runs.outputs.index(name)
         d1 = []
         for i in range(runs.n_runs):
             y = runs.y[i, :, j]
