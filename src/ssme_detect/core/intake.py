@@ -200,7 +200,7 @@ def _own_interval(t: np.ndarray) -> float:
     steps; to 12 significant digits (decimal times in a file carry rounding of ~1e-16)."""
     tt = t[np.isfinite(t)]
     steps = np.diff(tt)
-    if not steps.size:
+    if not steps.size or not np.all(steps > 0):  # resample() says what is wrong with it
         return float("nan")
     step = float(np.median(steps))
     if step > 0 and np.all(np.abs(steps - step) <= 1e-6 * step):
