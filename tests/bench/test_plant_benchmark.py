@@ -128,3 +128,20 @@ def test_a_fault_too_small_to_see_is_detected_only_by_chance(plant: PlantModel) 
     detected = 1 - f.missed_share
     assert detected <= chance + 4 * np.sqrt(chance * (1 - chance) / 40)
     assert all(d < 10 for d in f.delays)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"rate": "often", "per": "hour"}, "rate must be a false-alarm rate > 0"),
+        ({"rate": 1e-9}, "allows no alarm over the"),
+        ({"per": "minute"}, "per must be 'sample' or 'hour'"),
+        ({"horizon": 0}, "horizon must be an integer >= 1"),
+        ({"detectors": ("chi2", "chi2")}, "detectors must name distinct detectors"),
+    ],
+)
+def test_settings_are_checked_before_any_simulation(
+    plant: PlantModel, kw: dict[str, object], match: str
+) -> None:
+    with pytest.raises(ConfigError, match=match):
+        plant_benchmark(plant, plant, ["sensor:p0:1"], noise_sd=SIGMA, amplitude=1.0, **kw)  # type: ignore[arg-type]

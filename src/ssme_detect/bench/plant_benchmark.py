@@ -402,8 +402,10 @@ def plant_benchmark(
     if residual not in RESIDUALS:
         raise ConfigError(f"residual must be 'filter' or 'model'; got {describe(residual)}")
     scored = n_runs * (n_samples - mu)
+    if isinstance(rate, bool) or not isinstance(rate, int | float) or not np.isfinite(rate):
+        raise ConfigError(f"rate must be a false-alarm rate > 0 (per {per}); got {describe(rate)}")
     per_sample = rate if per == "sample" else rate * model.dt / 3600.0
-    if not (isinstance(rate, int | float) and np.isfinite(rate) and 0 < per_sample < 1):
+    if not 0 < per_sample < 1:
         raise ConfigError(f"rate must be a false-alarm rate > 0 (per {per}); got {describe(rate)}")
     if per_sample * scored < 1:
         raise ConfigError(
