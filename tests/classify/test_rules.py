@@ -105,3 +105,20 @@ def test_many_saturated_classes_do_not_underflow() -> None:
     assert np.isfinite(p).all()
     np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-12)
     assert p[1].argmax() == 7
+
+
+def test_the_paper_names_of_0_2_still_read_and_warn_at_the_caller() -> None:
+    import ssme_detect.classify as classify
+    from ssme_detect.classify import rules
+
+    for module, name, value in [
+        (classify, "VALVES", ("opov", "fpov")),
+        (classify, "NETWORK_NAMES", ("pc", "mr", "pc-opov", "pc-fpov", "mr-opov", "mr-fpov")),
+        (rules, "FAULT_CLASSES", ("opov", "fpov", "none")),
+    ]:
+        with pytest.warns(DeprecationWarning, match=f"{name} is deprecated") as record:
+            got = getattr(module, name)
+        assert got == value
+        assert record[0].filename == __file__, name
+    with pytest.raises(AttributeError):
+        rules.NETWORK_NAMES  # noqa: B018  (never a name of rules)

@@ -15,7 +15,6 @@ the stuck OPOV and FPOV) is :func:`ssme_detect.ssme.classifier.paper_classifier`
   full-batch training; :class:`Layout` names a classifier's networks.
 """
 
-import warnings as _warnings
 from typing import Any as _Any
 
 from ssme_detect.classify.answers import FaultDecision, Severity, SeverityEstimate
@@ -32,6 +31,7 @@ from ssme_detect.classify.rules import (
     decide,
     extrapolation,
     fault_probabilities,
+    paper_name,
     weighted_severity,
 )
 from ssme_detect.classify.sklearn_api import NeuralFaultClassifier
@@ -63,22 +63,7 @@ __all__ = [
     "weighted_severity",
 ]
 
-# The paper's names before 0.3 (deprecated, gone in 0.4).
-_PAPER_NAMES: dict[str, tuple[str, ...]] = {
-    "VALVES": ("opov", "fpov"),
-    "FAULT_CLASSES": ("opov", "fpov", "none"),
-    "NETWORK_NAMES": ("pc", "mr", "pc-opov", "pc-fpov", "mr-opov", "mr-fpov"),
-}
-
 
 def __getattr__(name: str) -> _Any:
-    if name in _PAPER_NAMES:
-        _warnings.warn(
-            f"ssme_detect.classify.{name} is deprecated (gone in 0.4): a classifier's "
-            "channels and faults are its own (TwoLevelClassifier.channels_, .faults_); the "
-            "paper's are in ssme_detect.ssme.classifier",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return _PAPER_NAMES[name]
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    # the paper's VALVES, FAULT_CLASSES, NETWORK_NAMES before 0.3 (deprecated, gone in 0.4)
+    return paper_name(__name__, name)

@@ -63,10 +63,12 @@ from ssme_detect.core.validate import check_in_range
 __all__ = [
     "EDGE_WEIGHT",
     "NONE",
+    "PAPER_NAMES",
     "combine",
     "decide",
     "extrapolation",
     "fault_probabilities",
+    "paper_name",
     "weighted_severity",
 ]
 
@@ -79,20 +81,33 @@ _EPS = 1e-12  # keeps the probabilities defined when activations saturate at 1
 
 # The paper's stuck valves: the fault names ``decide`` assumed before 0.3 (deprecated).
 _PAPER_VALVES = ("opov", "fpov")
-_DEPRECATED = {"VALVES": _PAPER_VALVES, "FAULT_CLASSES": (*_PAPER_VALVES, NONE)}
+#: The paper's names the classify package exported before 0.3 (deprecated, gone in 0.4).
+PAPER_NAMES: dict[str, tuple[str, ...]] = {
+    "VALVES": _PAPER_VALVES,
+    "FAULT_CLASSES": (*_PAPER_VALVES, NONE),
+    "NETWORK_NAMES": ("pc", "mr", "pc-opov", "pc-fpov", "mr-opov", "mr-fpov"),
+}
+
+
+def paper_name(module: str, name: str) -> tuple[str, ...]:
+    """The deprecated ``module.name`` of :data:`PAPER_NAMES`, with a warning at the caller of
+    the module's ``__getattr__`` (AttributeError for any other name)."""
+    if name not in PAPER_NAMES:
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+    warnings.warn(
+        f"{module}.{name} is deprecated (gone in 0.4): a classifier's channels and faults are "
+        "its own (TwoLevelClassifier.channels_, .faults_); the paper's are in "
+        "ssme_detect.ssme.classifier",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return PAPER_NAMES[name]
 
 
 def __getattr__(name: str) -> Any:
-    if name in _DEPRECATED:
-        warnings.warn(
-            f"ssme_detect.classify.rules.{name} is deprecated and will be removed in 0.4: the "
-            "fault classes are the classifier's own (TwoLevelClassifier.faults_); the paper's "
-            "are ssme_detect.ssme.classifier.PAPER_SEVERITIES",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return _DEPRECATED[name]
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    if name == "NETWORK_NAMES":  # never a name of this module
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return paper_name(__name__, name)
 
 
 def combine(*activations: np.ndarray) -> np.ndarray:

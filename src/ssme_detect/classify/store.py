@@ -25,7 +25,7 @@ from ssme_detect.classify._bundle import network_from, network_spec, read_bundle
 from ssme_detect.classify._checks import check_device
 from ssme_detect.classify.levels import Layout
 from ssme_detect.classify.training import TrainReport
-from ssme_detect.classify.two_level import TwoLevelClassifier
+from ssme_detect.classify.two_level import PAPER_CHANNELS, TwoLevelClassifier
 from ssme_detect.core.errors import ConfigError, DataError
 
 __all__ = ["SCHEMA", "SCHEMAS", "classifier_from", "load_classifier", "save_classifier"]
@@ -34,8 +34,6 @@ __all__ = ["SCHEMA", "SCHEMAS", "classifier_from", "load_classifier", "save_clas
 SCHEMA = "ssme-detect/classifier/3"
 #: The schemas read: 2 is the paper's classifier of 0.2 (Pc and MR, the two valves).
 SCHEMAS = ("ssme-detect/classifier/2", SCHEMA)  # 0.1's ("/1") via ``ssme-detect upgrade``
-
-_PAPER_CHANNELS = ("pc", "mr")
 
 
 def save_classifier(clf: TwoLevelClassifier, path: str | Path) -> Path:
@@ -94,7 +92,7 @@ def _layout(doc: dict[str, Any], params: dict[str, Any]) -> tuple[Layout, dict[s
     """The network layout and the severities a document describes (schema 2 or 3)."""
     if doc.get("schema") != SCHEMA:  # 0.1 and 0.2: the paper's classifier only
         severities = {v: tuple(doc["severities"][v]) for v in ("opov", "fpov")}
-        channels: tuple[str, ...] = _PAPER_CHANNELS
+        channels: tuple[str, ...] = PAPER_CHANNELS
         for key in ("severities_opov", "severities_fpov"):
             params.pop(key, None)
         params["severities"], params["channels"] = severities, None

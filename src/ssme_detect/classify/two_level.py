@@ -67,8 +67,8 @@ __all__ = ["FaultDecision", "Severity", "SeverityEstimate", "TwoLevelClassifier"
 
 # Before 0.3 the classifier was the paper's only: Pc and MR windows as two positional
 # arguments, the valves' severities as two parameters. Those forms still work, with a
-# DeprecationWarning, until 0.4.
-_PAPER_CHANNELS = ("pc", "mr")
+# DeprecationWarning, until 0.4 (store.py reads 0.2's files with the same names).
+PAPER_CHANNELS = ("pc", "mr")
 _PAPER_SEVERITIES = {"opov": (45.0, 47.0, 50.0), "fpov": (53.0, 57.0, 59.5)}
 
 
@@ -259,13 +259,8 @@ class TwoLevelClassifier(BaseEstimator):
 
     def predict_severity(self, windows: Any, fault: Any, *legacy: Any) -> SeverityEstimate:
         """Severity estimates of windows of a present ``fault`` (one of ``faults_``)."""
-        if len(legacy) > 1:
-            raise ConfigError("predict_severity " + _EXTRA.format(n=len(legacy) - 1))
-        if legacy:  # predict_severity(pc_windows, mr_windows, valve), before 0.3
-            arrays = self._check_windows(windows, (fault,), single=False)
-            fault = legacy[0]
-        else:
-            arrays = self._check_windows(windows, (), single=False)
+        # predict_severity(pc_windows, mr_windows, valve), before 0.3
+        arrays, fault = self._windows_and_fault("predict_severity", windows, fault, legacy)
         self._check_fault(fault)
         levels = self.severities_[fault]
         act = {c: self.networks_[f"{c}-{fault}"].evaluate(arrays[c]) for c in self.channels_}
@@ -295,13 +290,8 @@ class TwoLevelClassifier(BaseEstimator):
 
     def severity(self, window: Any, fault: Any, *legacy: Any) -> Severity:
         """Severity of one window per channel of a present ``fault``."""
-        if len(legacy) > 1:
-            raise ConfigError("severity " + _EXTRA.format(n=len(legacy) - 1))
-        if legacy:  # severity(pc_window, mr_window, valve), before 0.3
-            arrays = self._check_windows(window, (fault,), single=True)
-            fault = legacy[0]
-        else:
-            arrays = self._check_windows(window, (), single=True)
+        # severity(pc_window, mr_window, valve), before 0.3
+        arrays, fault = self._windows_and_fault("severity", window, fault, legacy, single=True)
         return self.predict_severity(arrays, fault).row(0)
 
     # ----------------------------------------------------------------- helpers
@@ -348,20 +338,38 @@ class TwoLevelClassifier(BaseEstimator):
                 f"fault must be one of {', '.join(map(repr, self.faults_))}; got {describe(fault)}"
             )
 
+    def _windows_and_fault(
+        self,
+        method: str,
+        windows: Any,
+        fault: Any,
+        legacy: tuple[Any, ...],
+        *,
+        single: bool = False,
+    ) -> tuple[dict[str, np.ndarray], Any]:
+        """The windows and the fault of ``method(windows, fault)`` or of the 0.2 form
+        ``method(pc, mr, valve)`` (then ``fault`` is the MR windows, ``legacy`` the valve)."""
+        if len(legacy) > 1:
+            raise ConfigError(f"{method} " + _EXTRA.format(n=len(legacy) - 1))
+        if legacy:
+            # this -> _check_windows -> _warn_paper_form: one frame deeper than a direct call
+            return self._check_windows(windows, (fault,), single=single, depth=1), legacy[0]
+        return self._check_windows(windows, (), single=single), fault
+
     def _check_windows(
-        self, windows: Any, legacy: tuple[Any, ...], *, single: bool
+        self, windows: Any, legacy: tuple[Any, ...], *, single: bool, depth: int = 0
     ) -> dict[str, np.ndarray]:
         if not hasattr(self, "networks_"):
             raise ConfigError(f"this {type(self).__name__} is not fitted yet; call fit first")
         name = "window" if single else "windows"
         if legacy:  # (pc_window(s), mr_window(s)), before 0.3
-            if len(legacy) != 1 or self.channels_ != _PAPER_CHANNELS:
+            if len(legacy) != 1 or self.channels_ != PAPER_CHANNELS:
                 raise ConfigError(
                     f"{name} must be one mapping {{channel: {name}}} of the channels "
                     f"{list(self.channels_)}; got {1 + len(legacy)} positional arrays"
                 )
-            # this -> _check_windows -> the public method -> the user's call
-            _warn_paper_form("passing the Pc and MR windows as two arguments", 4)
+            # this -> _check_windows [-> _windows_and_fault] -> the public method -> the user
+            _warn_paper_form("passing the Pc and MR windows as two arguments", 4 + depth)
             windows = {"pc": windows, "mr": legacy[0]}
         _, arrays = check_windows(name, windows, self.channels_, self.n_inputs_, single=single)
         return arrays
