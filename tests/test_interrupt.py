@@ -57,10 +57,13 @@ def test_ctrl_c_during_identify_leaves_the_earlier_model_and_no_new_file(
 
 
 @pytest.mark.slow
-def test_ctrl_c_reaches_the_worker_processes_too(tmp_path: Path) -> None:
-    # joblib's workers get the terminal's SIGINT as well: no traceback from any of them
+@pytest.mark.parametrize("wait_s", [0.2, 4.0])
+def test_ctrl_c_reaches_the_worker_processes_too(tmp_path: Path, wait_s: float) -> None:
+    # the terminal's SIGINT reaches joblib's workers as well, while they start (0.2 s: a
+    # worker's own KeyboardInterrupt traceback, seen under load) or work (4 s: a resource
+    # tracker's warning after the last line, seen in CI): neither may show
     argv = ["gap-trials", "--n", "6", "--jobs", "2", "--json", "t.json", "--report", "rep"]
-    rc, err = _interrupt(argv, tmp_path, "blind-check trials: 0/6", wait_s=4.0)
+    rc, err = _interrupt(argv, tmp_path, "blind-check trials: 0/6", wait_s=wait_s)
     assert rc == 130
     assert err.rstrip("\n").splitlines()[-1] == "interrupted: no output was written"
     assert "Traceback" not in err

@@ -11,7 +11,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from ssme_detect.core.errors import ConfigError, describe
-from ssme_detect.core.progress import track
+from ssme_detect.core.parallel import parallel_map
 
 __all__ = ["CONNECT_TIMEOUT_S", "map_conditions", "scheduler_context"]
 
@@ -80,8 +80,5 @@ def map_conditions(
     n_jobs: int,
     label: str,
 ) -> list[Any]:
-    from joblib import Parallel, delayed
-
     # results arrive in submission order, one per condition, as the workers finish them
-    gen = Parallel(n_jobs=n_jobs, return_as="generator")(delayed(fn)(*a) for a in args)
-    return list(track(gen, label, total=len(args)))
+    return parallel_map(fn, args, n_jobs=n_jobs, label=label)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, cast
@@ -379,17 +380,16 @@ def gap_downstream_cmd(
     quiet: QuietOpt = False,
 ) -> None:
     """What the gap's correction does for the detector's false alarms and the classifier."""
-    from joblib import Parallel, delayed
-
-    from ssme_detect.core.progress import track
+    from ssme_detect.core.parallel import parallel_map
     from ssme_detect.gap.downstream import DEFAULT_STUDY, downstream_study
     from ssme_detect.gap.report import downstream_markdown
 
     workers = jobs_of("--jobs", jobs)
     with session(quiet, files={"--json": json_path}):
-        gen = Parallel(n_jobs=workers, return_as="generator")(
-            delayed(downstream_study)(h, seed=seed) for h in DEFAULT_STUDY
-        )
-        studies: list[Any] = list(track(gen, "downstream studies", total=len(DEFAULT_STUDY)))
+        studies: list[Any] = parallel_map(
+            functools.partial(downstream_study, seed=seed), [(h,) for h in DEFAULT_STUDY],
+            n_jobs=workers,
+            label="downstream studies",
+        )  # fmt: skip
         emit(json_path, {"studies": studies}, {"command": "gap-downstream", "seed": seed}, seed)
     typer.echo(downstream_markdown(studies))

@@ -398,20 +398,17 @@ def gap_trials(
 ) -> dict[str, Any]:
     """Run ``n`` trials (over ``n_jobs`` processes) and score them; the per-trial records
     are under ``"trials"``."""
-    from joblib import Parallel, delayed
-
     if not isinstance(n, int) or n < 1:
         raise ConfigError(f"n must be an integer >= 1; got {describe(n)}")
     if not isinstance(n_jobs, int) or n_jobs < 1:
         raise ConfigError(f"n_jobs must be an integer >= 1; got {describe(n_jobs)}")
     check_seed("seed", seed)
     s = settings or TrialSettings()
-    from ssme_detect.core.progress import track
+    from ssme_detect.core.parallel import parallel_map
 
-    gen = Parallel(n_jobs=n_jobs, return_as="generator")(
-        delayed(run_trial)(i, seed, s) for i in range(n)
+    trials = parallel_map(
+        run_trial, [(i, seed, s) for i in range(n)], n_jobs=n_jobs, label="blind-check trials"
     )
-    trials = list(track(gen, "blind-check trials", total=n))
     out = score(trials)
     out["seed"] = seed
     out["settings"] = asdict(s)
