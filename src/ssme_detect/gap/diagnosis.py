@@ -5,10 +5,12 @@ either paired simulated runs with the same inputs (aligned to the real ones by t
 inputs, :mod:`~ssme_detect.gap.align`) or a simulator it can re-run
 (:mod:`~ssme_detect.gap.simulators`). It reports
 
-1. *where*: NRMSE per channel, per steady and transient segment, per operating region,
-   coherence per frequency band, the model-error model's significant bands, whiteness
-   and input cross-correlation (:mod:`~ssme_detect.gap.where`,
-   :mod:`~ssme_detect.gap.model_error`);
+1. *where*: NRMSE per channel, per run, per steady and transient segment, per level
+   and amplitude of every channel, coherence per frequency band, the model-error
+   model's significant bands, whiteness and input cross-correlation, and the grouping
+   that concentrates the gap, in one sentence (:mod:`~ssme_detect.gap.where`,
+   :mod:`~ssme_detect.gap.bands`, :mod:`~ssme_detect.gap.model_error`,
+   :mod:`~ssme_detect.gap.localise`);
 2. *which*: the ranked candidates and the verdict (:mod:`~ssme_detect.gap.attribution`),
    fitted on calibration runs;
 3. *how much*: NRMSE before and after on held-out runs (split by run: every
@@ -31,16 +33,19 @@ from ssme_detect.core.intake import RealRuns
 from ssme_detect.core.plant import Plant
 from ssme_detect.gap.align import align_runs, run_length
 from ssme_detect.gap.attribution import attribute
+from ssme_detect.gap.bands import FLOOR_DB, band_coherence, bands_for, input_power, welch_nperseg
 from ssme_detect.gap.candidate import candidates
 from ssme_detect.gap.how_much import how_much
+from ssme_detect.gap.localise import localise
 from ssme_detect.gap.model_error import ModelErrorModel, fit_model_error
 from ssme_detect.gap.simulators import Simulator, plant_simulator
 from ssme_detect.gap.verdict import Attribution
 from ssme_detect.gap.where import (
-    band_coherence,
+    amplitude_nrmse,
     channel_nrmse,
     correlations,
     region_nrmse,
+    run_nrmse,
     segment_nrmse,
 )
 
@@ -48,7 +53,8 @@ __all__ = ["BANDS_HZ", "GapResult", "GapWhere", "diagnose_gap"]
 
 #: Fewest valid samples in the longest run (25 correlation lags, 25 FIR taps, and more).
 MIN_SAMPLES = 76
-#: Frequency bands [Hz] of the coherence summary.
+#: The coherence summary's bands [Hz] of 0.3 at 25 Hz. Kept for one release: the bands are
+#: now set by the sampling rate (:func:`~ssme_detect.gap.bands.bands_for`).
 BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 0.3), (0.3, 1.0), (1.0, 3.0), (3.0, 12.5))
 
 
@@ -72,12 +78,24 @@ class GapWhere(DeprecatedDictAccess):
         Per output that defines the operating regions, its quantile bins with the NRMSE
         in each (:func:`~ssme_detect.gap.where.region_nrmse`).
     coherence
-        Coherence of the error with each input, per frequency band.
+        Coherence of the error with each input, per frequency band (bands set by the
+        sampling rate, NaN where the input has no power: :mod:`~ssme_detect.gap.bands`).
     model_error
         The FIR model-error model: share of the error it explains per output and the
-        frequencies where it is significant, per output/input pair.
+        frequencies where it is significant (and the input has power), per output/input
+        pair.
     whiteness
         Auto- and cross-correlations of the error (:func:`~ssme_detect.gap.where.correlations`).
+    runs
+        Per run: its share of the samples and the NRMSE per output (on the channel's
+        overall scale).
+    levels, amplitudes
+        Per channel (outputs and inputs): quantile bins of its level and of its amplitude
+        (distance from its median), with the NRMSE per output in each
+        (:func:`~ssme_detect.gap.where.amplitude_nrmse`).
+    localisation
+        Where the gap lies in one sentence, and every grouping's excess share
+        (:func:`~ssme_detect.gap.localise.localise`).
     """
 
     alignment: dict[str, Any]
@@ -88,6 +106,10 @@ class GapWhere(DeprecatedDictAccess):
     coherence: dict[str, Any]
     model_error: dict[str, Any]
     whiteness: dict[str, Any]
+    runs: dict[str, Any] = field(default_factory=dict)
+    levels: dict[str, Any] = field(default_factory=dict)
+    amplitudes: dict[str, Any] = field(default_factory=dict)
+    localisation: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """The ``where`` block of the gap's JSON."""
@@ -314,9 +336,23 @@ def diagnose_gap(
         name: region_nrmse(real.y, y_sim, real.y[..., real.outputs.index(name)])["bins"]
         for name in names
     }
-    coh = band_coherence(e, real.u, real.dt, BANDS_HZ)
+    valid = np.isfinite(real.y).all(axis=2)
+    where["runs"] = {
+        name: {"fraction": float(valid[i].sum() / max(valid.sum(), 1)), "nrmse": v.tolist()}
+        for i, (name, v) in enumerate(zip(real.names, run_nrmse(real.y, y_sim), strict=True))
+    }
+    channels = {**{o: real.y[..., j] for j, o in enumerate(real.outputs)},
+                **{c: real.u[..., q] for q, c in enumerate(real.inputs)}}  # fmt: skip
+    moving = {c: v for c, v in channels.items() if np.nanmax(v) > np.nanmin(v)}
+    where["levels"] = {c: region_nrmse(real.y, y_sim, v) for c, v in moving.items()}
+    where["amplitudes"] = {c: amplitude_nrmse(real.y, y_sim, v) for c, v in moving.items()}
+    bands = bands_for(real.dt)
+    nperseg = welch_nperseg(int(n_valid.min()))
+    coh = band_coherence(e, real.u, real.dt, bands, nperseg=nperseg, floor_db=FLOOR_DB)
     where["coherence"] = {
-        "bands_hz": [list(b) for b in BANDS_HZ],
+        "bands_hz": [list(b) for b in bands],
+        "nperseg": nperseg,
+        "masked_below_db": FLOOR_DB,
         "by_output_input": {
             f"{o}/{i}": coh[:, j, q].tolist()
             for j, o in enumerate(real.outputs)
@@ -325,9 +361,14 @@ def diagnose_gap(
     }
     stage("where: the model-error model and the residual's whiteness")
     mem = fit_model_error(e, real.u, real.dt)
-    sig = mem.significant()
+    f_w, db = input_power(real.u, real.dt, nperseg)
+    powered = np.stack(
+        [np.interp(mem.freq_hz, f_w, db[:, q]) >= -FLOOR_DB for q in range(len(real.inputs))]
+    )  # (m, F): where each input has power
+    sig = mem.significant() & powered[None]
     where["model_error"] = {
         "explained": dict(zip(real.outputs, mem.explained.tolist(), strict=True)),
+        "masked_below_db": FLOOR_DB,
         "significant_hz": {
             f"{o}/{i}": [float(f) for f, s in zip(mem.freq_hz, sig[j, q], strict=True) if s]
             for j, o in enumerate(real.outputs)
@@ -335,6 +376,7 @@ def diagnose_gap(
         },
     }
     where["whiteness"] = correlations(e, real.u)
+    where["localisation"] = localise(where, real.outputs, real.names)
 
     cands, untested = candidates(
         real.inputs, real.outputs, resimulate=simulator is not None, engine=engine, exclude=exclude

@@ -32,11 +32,13 @@ def gap_markdown(doc: dict[str, Any]) -> str:
         head += f" on `{doc['verdict_channel']}`"
     if doc["tied"]:
         head += " (tied: " + ", ".join(f"{t['effect']}/{t['channel']}" for t in doc["tied"]) + ")"
+    loc = w.get("localisation") or {}
     lines = [
         head,
         "",
         "## Where",
         "",
+        *([f"Where: {loc['text']}.", ""] if loc.get("text") else []),
         "| channel | NRMSE | steady | transient |",
         "|---|---|---|---|",
     ]
@@ -44,6 +46,7 @@ def gap_markdown(doc: dict[str, Any]) -> str:
     for j, (ch, v) in enumerate(w["channels"].items()):
         st, tr = seg["steady"]["nrmse"][j], seg["transient"]["nrmse"][j]
         lines.append(f"| `{ch}` | {_f(v)} | {_f(st)} | {_f(tr)} |")
+    lines += _where_details(w)
     pvals = w["whiteness"]["ljung_box_pvalue"]
     lines += [
         "",
@@ -121,6 +124,39 @@ def gap_markdown(doc: dict[str, Any]) -> str:
                       f"{_f(det['after_per_hour'], f0)}/h after, over {det['n_samples']} "
                       "held-out samples."]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _where_details(w: dict[str, Any]) -> list[str]:
+    """Per run, the groupings ranked by how they concentrate the gap, and the bands."""
+    out: list[str] = []
+    chans = list(w["channels"])
+    runs = w.get("runs") or {}
+    if runs:
+        out += ["", "| run | " + " | ".join(f"`{c}`" for c in chans) + " |",
+                "|---|" + "---|" * len(chans)]  # fmt: skip
+        for name, r in runs.items():
+            out.append(f"| {name} | " + " | ".join(_f(v) for v in r["nrmse"]) + " |")
+    loc = w.get("localisation") or {}
+    ranking = loc.get("ranking") or []
+    if ranking:
+        out += ["", f"How the samples' groupings concentrate the gap of `{loc['channel']}` "
+                "(excess share: 0 even, 1 all in the worst group):", "",
+                "| grouping | worst group | its share of the error | excess share "
+                "| NRMSE across the groups |", "|---|---|---|---|---|"]  # fmt: skip
+        for r in ranking[:6]:
+            what = r["dimension"] + (f" of `{r['variable']}`" if r["variable"] else "")
+            lo, hi = r["nrmse_range"]
+            out.append(f"| {what} | {r['group']} | {_f(r['share'], '{:.2f}')} "
+                       f"| {_f(r['excess_share'], '{:.2f}')} | {_f(lo)} to {_f(hi)} |")  # fmt: skip
+    coh = w.get("coherence") or {}
+    if coh.get("by_output_input"):
+        bands = coh["bands_hz"]
+        out += ["", "Coherence of the error with the inputs (- where the input has no power):",
+                "", "| output/input | " + " | ".join(f"{a:.3g}-{b:.3g} Hz" for a, b in bands)
+                + " |", "|---|" + "---|" * len(bands)]  # fmt: skip
+        for key, vals in coh["by_output_input"].items():
+            out.append(f"| `{key}` | " + " | ".join(_f(v, "{:.2f}") for v in vals) + " |")
+    return out
 
 
 def _gap_map(result: GapResult, path: Path) -> Path:

@@ -6,23 +6,23 @@ Per channel
     :math:`\mathrm{NRMSE}_j = \sqrt{\overline{e_j^2}} / \sigma(y^{real}_j)`, the gap as a
     fraction of the channel's own variation over the runs (1 is a model no better than
     the channel's mean).
+Per run
+    The same, run by run, over the channel's overall standard deviation.
 Per time segment
-    Change points of the simulated record's rates (first differences of the inputs and
-    outputs, each standardised: holds and ramps are piecewise constant in them) by PELT
-    on a piecewise-constant cost (``ruptures``, penalty ``penalty`` :math:`\times c\ln N`
-    for :math:`c` channels); a segment is *steady* when the inputs vary over it by less than
-    ``steady_tol`` of their range and it lasts at least ``min_steady_s``, *transient*
-    otherwise; NRMSE per class (over the channel's overall standard deviation, so the
-    classes compare on one scale).
-Per operating region
-    Quantile bins of a variable (the first output by default) on the real runs; NRMSE
-    per bin.
+    A sample is *steady* when it lies in a window of at least ``min_steady_s`` (by
+    default 2 % of the run) over which the inputs and the simulated outputs move by at
+    most ``steady_tol`` of their range over the run, *transient* otherwise (running
+    maxima and minima: linear in the record); NRMSE per class (over the channel's
+    overall standard deviation, so the classes compare on one scale).
+Per operating level and per amplitude
+    Quantile bins of a variable on the real runs (its level), and quantile bins of its
+    local amplitude (the RMS excursion about its median over a short window: small to
+    large excursions of either sign, an oscillation's envelope); NRMSE per bin.
 Per frequency band
-    The magnitude-squared coherence of each residual channel with each input (Welch,
-    ``scipy.signal.coherence``), averaged over runs and over each band: high coherence
-    means the gap is linearly driven by that input there (wrong dynamics), low means
-    noise or a nonlinear effect. The model-error model (:mod:`~ssme_detect.gap.model_error`)
-    gives the same by frequency with a confidence region.
+    The coherence of the residual with each input on bands set by the sampling rate,
+    masked where the input has no power (:mod:`~ssme_detect.gap.bands`). The model-error
+    model (:mod:`~ssme_detect.gap.model_error`) gives the same by frequency with a
+    confidence region.
 Whiteness and cross-correlation (Ljung)
     The residual's autocorrelation and its cross-correlation with each input over lags
     :math:`-L \dots L`, with the 99 % band :math:`\pm 2.576/\sqrt{N}` of a white
@@ -33,21 +33,25 @@ Whiteness and cross-correlation (Ljung)
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from ssme_detect.core.errors import DataError, describe
+from ssme_detect.gap.bands import band_coherence
 
 __all__ = [
     "Z99",
+    "amplitude_nrmse",
     "band_coherence",
     "channel_nrmse",
     "correlations",
+    "local_amplitude",
     "region_nrmse",
+    "run_nrmse",
     "segment_nrmse",
     "segments",
+    "steady_mask",
 ]
 
 #: Two-sided 99 % point of the standard normal: the whiteness band is +-Z99/sqrt(N).
@@ -93,42 +97,75 @@ def channel_nrmse(real: np.ndarray, sim: np.ndarray) -> np.ndarray:
     return _nrmse(r - s, r)
 
 
+def run_nrmse(real: np.ndarray, sim: np.ndarray) -> np.ndarray:
+    """NRMSE per run and channel ``(n_runs, channels)``, each over the channel's standard
+    deviation over every run (so that the runs compare on one scale)."""
+    r, s = _check(real, sim)
+    scale = _overall_std(r)
+    return np.array([_nrmse(r[i] - s[i], r[i], scale) for i in range(r.shape[0])])
+
+
+def steady_mask(
+    x: np.ndarray, window: int, tol: float, span: np.ndarray | None = None
+) -> np.ndarray:
+    r"""``(N,)`` mask of the samples that lie in a steady window of ``x`` ``(N, c)``.
+
+    A window of ``window`` samples (made odd) is steady when every column moves over it
+    by at most ``tol`` of its range (``span``, by default the column's range over ``x``):
+    :math:`\max_W x_q - \min_W x_q \le \mathrm{tol}\, \mathrm{span}_q`. A sample is
+    steady when some steady window covers it. Running maxima and minima
+    (``scipy.ndimage``) make it linear in :math:`N`.
+    """
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+    x = np.asarray(x, dtype=np.float64)
+    n = x.shape[0]
+    w = max(int(window), 1) | 1
+    if n < w:
+        return np.zeros(n, dtype=bool)
+    if span is None:
+        span = np.nanmax(x, axis=0) - np.nanmin(x, axis=0)
+    span = np.where(np.asarray(span) > 0, span, 1.0)
+    moves = (maximum_filter1d(x, w, axis=0) - minimum_filter1d(x, w, axis=0)) / span
+    h = w // 2
+    centre = np.all(moves <= tol, axis=1)
+    centre[:h] = False  # windows that reach beyond the record
+    centre[n - h :] = False
+    return maximum_filter1d(centre.astype(np.uint8), w).astype(bool)
+
+
 def segments(
     u: np.ndarray,
     y_sim: np.ndarray,
     dt: float,
     *,
     steady_tol: float = 0.03,
-    min_steady_s: float = 1.0,
+    min_steady_s: float | None = None,
+    min_share: float = 0.02,
     min_size: int = 5,
-    penalty: float = 0.3,
 ) -> list[tuple[int, int, str]]:
-    """Change-point segments ``(start, end, "steady"|"transient")`` of one run."""
-    import ruptures as rpt
+    """Steady and transient segments ``(start, end, "steady"|"transient")`` of one run.
 
+    Steady: the inputs and the simulated outputs ``y_sim`` (so that a response still
+    settling after a step counts as transient) move by at most ``steady_tol`` of their
+    range over the run, for at least ``min_steady_s`` (by default ``min_share`` of the
+    run, at least ``min_size`` samples: a hold is long or short against the record it
+    lies in, whatever the sampling); :func:`steady_mask`. Linear in the run's length.
+    """
     x = np.concatenate(
         [np.asarray(u, dtype=np.float64), np.asarray(y_sim, dtype=np.float64)], axis=1
     )
     x = np.where(np.isfinite(x), x, np.nanmean(x, axis=0))
-    # holds and ramps are piecewise constant in the rates: segment the first differences
-    d = np.diff(x, axis=0)
-    sd = d.std(axis=0)
-    z = d / np.where(sd > 0, sd, 1.0)
-    n, c = z.shape
-    algo = rpt.Pelt(model="l2", min_size=min_size, jump=1).fit(z)
-    ends = [e + 1 for e in algo.predict(pen=penalty * c * np.log(n))]  # samples, not rates
-    ends[-1] = x.shape[0]
-    u_arr = np.asarray(u, dtype=np.float64)
-    span = np.nanmax(u_arr, axis=0) - np.nanmin(u_arr, axis=0)
-    span = np.where(span > 0, span, 1.0)
-    out, start = [], 0
-    for end in ends:
-        seg = u_arr[start:end]
-        moves = (np.nanmax(seg, axis=0) - np.nanmin(seg, axis=0)) / span
-        steady = bool(np.all(moves <= steady_tol)) and (end - start) * dt >= min_steady_s
-        out.append((start, end, "steady" if steady else "transient"))
-        start = end
-    return out
+    x = np.where(np.isfinite(x), x, 0.0)  # an all-gap column does not move
+    n = x.shape[0]
+    if min_steady_s is None:
+        window = max(min_size, int(np.ceil(min_share * n)))
+    else:
+        window = max(min_size, int(np.ceil(min_steady_s / dt)))
+    steady = steady_mask(x, window, steady_tol)
+    cuts = np.flatnonzero(np.diff(steady.astype(np.int8))) + 1
+    bounds = [0, *cuts.tolist(), n]
+    return [(a, b, "steady" if steady[a] else "transient") for a, b in itertools.pairwise(bounds)]
 
 
 def segment_nrmse(
@@ -157,7 +194,8 @@ def segment_nrmse(
 def region_nrmse(
     real: np.ndarray, sim: np.ndarray, variable: np.ndarray, *, n_bins: int = 4
 ) -> dict[str, Any]:
-    """NRMSE per channel in quantile bins of ``variable`` ``(n_runs, n_samples)``."""
+    """NRMSE per channel in quantile bins of ``variable`` ``(n_runs, n_samples)``, and
+    each run's share of its samples in each bin (``run_fractions``)."""
     r, s = _check(real, sim)
     v = np.asarray(variable, dtype=np.float64).reshape(r.shape[:2])
     ok = np.isfinite(v)
@@ -170,45 +208,56 @@ def region_nrmse(
         last = hi == edges[-1]
         m = ok & (v >= lo) & ((v <= hi) if last else (v < hi))
         ee = np.where(m[..., None], e, np.nan)
+        per_run = m.sum(axis=1) / np.maximum(ok.sum(axis=1), 1)
         bins.append({"lo": float(lo), "hi": float(hi), "fraction": float(m.mean()),
-                     "nrmse": _nrmse(ee, r, _overall_std(r)).tolist()})  # fmt: skip
+                     "nrmse": _nrmse(ee, r, _overall_std(r)).tolist(),
+                     "run_fractions": per_run.tolist()})  # fmt: skip
     return {"bins": bins}
 
 
-def band_coherence(
-    residual: np.ndarray,
-    u: np.ndarray,
-    dt: float,
-    bands_hz: Sequence[tuple[float, float]],
-    *,
-    nperseg: int = 64,
-) -> np.ndarray:
-    """Coherence ``(bands, residual channels, inputs)`` averaged over runs and each band."""
-    from scipy.signal import coherence
+def local_amplitude(variable: np.ndarray, window: int) -> tuple[np.ndarray, float]:
+    r"""The local amplitude of ``variable`` ``(n_runs, n_samples)`` and its centre.
 
-    e = np.asarray(residual, dtype=np.float64)
-    uu = np.asarray(u, dtype=np.float64)
-    if e.ndim == 2:
-        e, uu = e[None], uu[None]
-    fs = 1.0 / dt
-    out = np.zeros((len(bands_hz), e.shape[2], uu.shape[2]))
-    count = np.zeros_like(out)
-    for i in range(e.shape[0]):
-        ok = np.isfinite(e[i]).all(axis=1)
-        if ok.sum() < nperseg:
-            continue
-        ei = np.where(np.isfinite(e[i]), e[i], 0.0)
-        for j in range(e.shape[2]):
-            for m in range(uu.shape[2]):
-                if np.std(uu[i, :, m]) == 0 or np.std(ei[:, j]) == 0:
-                    continue
-                f, cxy = coherence(ei[:, j], uu[i, :, m], fs=fs, nperseg=nperseg)
-                for b, (lo, hi) in enumerate(bands_hz):
-                    sel = (f >= lo) & (f < hi)
-                    if sel.any():
-                        out[b, j, m] += float(cxy[sel].mean())
-                        count[b, j, m] += 1
-    return np.where(count > 0, out / np.maximum(count, 1), np.nan)
+    :math:`a(k) = \sqrt{\overline{(v - \tilde v)^2}}` over a centred window of
+    ``window`` samples of each run, :math:`\tilde v` the median over every run: the size
+    of the excursions about the usual level, whichever their sign (a signed quantile
+    would show "large" as its two outer bins), and for an oscillation its envelope, not
+    its passing through zero. Gaps (NaN) are left out of the windows and stay gaps.
+    """
+    from scipy.ndimage import uniform_filter1d
+
+    v = np.asarray(variable, dtype=np.float64)
+    centre = float(np.nanmedian(v))
+    ok = np.isfinite(v)
+    sq = np.where(ok, (v - centre) ** 2, 0.0)
+    w = max(int(window), 1)
+    num = np.maximum(uniform_filter1d(sq, w, axis=-1, mode="nearest"), 0.0)  # rounding
+    den = uniform_filter1d(ok.astype(np.float64), w, axis=-1, mode="nearest")
+    amp = np.sqrt(num / np.where(den > 0, den, 1.0))
+    return np.where(ok, amp, np.nan), centre
+
+
+def amplitude_nrmse(
+    real: np.ndarray,
+    sim: np.ndarray,
+    variable: np.ndarray,
+    *,
+    n_bins: int = 4,
+    window: int | None = None,
+    min_share: float = 0.02,
+) -> dict[str, Any]:
+    """NRMSE per channel in quantile bins of the local amplitude of ``variable``
+    (:func:`local_amplitude`, over ``window`` samples: by default ``min_share`` of the
+    runs, at least 5), from small to large excursions."""
+    v = np.asarray(variable, dtype=np.float64)
+    if v.ndim == 1:
+        v = v[None]
+    w = window if window is not None else max(5, int(np.ceil(min_share * v.shape[-1])))
+    amp, centre = local_amplitude(v, w)
+    out = region_nrmse(real, sim, amp, n_bins=n_bins)
+    out["centre"] = centre
+    out["window"] = w
+    return out
 
 
 def correlations(residual: np.ndarray, u: np.ndarray, *, max_lag: int = 25) -> dict[str, Any]:
