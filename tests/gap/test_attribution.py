@@ -44,7 +44,8 @@ def test_library_has_the_named_effects() -> None:
     x = np.r_[np.zeros(10), np.ones(30)]
     for e in EFFECTS.values():  # the null value leaves a signal unchanged
         if e.apply is not None:
-            ref = {"max": x.max(), "mean": x.mean(), None: 0.0}[e.reference]
+            ref = {"max": x.max(), "mean": x.mean(), "min": x.min(),
+                   "range": (x.min(), x.max()), None: 0.0}[e.reference]  # fmt: skip
             np.testing.assert_allclose(e.apply(x, e.null, DT, ref), x)
     # deadband catches up with the command, backlash stays half its width behind
     ramp = np.linspace(0.0, 1.0, 41)

@@ -17,6 +17,8 @@ from ssme_detect.gap.trials import (
     INPUTS,
     OUTPUTS,
     SNR_RANGE,
+    SSME_EFFECTS,
+    TRIAL_EFFECTS,
     TrialSettings,
     _calibrate,
     _profiles_commands,
@@ -52,10 +54,20 @@ def test_the_nominal_fine_run_is_the_simulator(data) -> None:  # type: ignore[no
         (HiddenEffect("actuator-deadband", "fpov_cmd_deg", 0.5), None),
         (HiddenEffect("valve-characteristic", "opov_cmd_deg", 0.05), None),
         (HiddenEffect("inlet-pressure", "engine", 10.0), None),
+        (HiddenEffect("output-cubic", "pc_psia", 0.5, (2500.0, 300.0)), "pc_psia"),
+        (HiddenEffect("output-quadratic", "mr", -0.5, (6.0, 0.2)), "mr"),
+        (HiddenEffect("saturation-two-sided", "s_hpot_rpm", 300.0, (24000.0, 28000.0)),
+         "s_hpot_rpm"),
+        (HiddenEffect("level-lag", "pc_psia", 0.3, (2000.0, 3000.0)), "pc_psia"),
+        (HiddenEffect("input-cubic", "opov_cmd_deg", 1.0, (70.0, 10.0)), None),
     ],
-)
+)  # fmt: skip
 def test_hidden_effects_act_where_they_should(data, h: HiddenEffect, only: str | None) -> None:  # type: ignore[no-untyped-def]
     u, _ = data
+    if h.effect == "input-cubic":  # about the runs' own commands (the trials: the design)
+        q = INPUTS.index(h.channel)
+        h = HiddenEffect(h.effect, h.channel, h.theta, (float(u[..., q].mean()),
+                                                          float(np.ptp(u[..., q]))))  # fmt: skip
     y0 = hidden_outputs(u, OUTPUTS, DT, None, list(SIGMA))
     y = hidden_outputs(u, OUTPUTS, DT, h, list(SIGMA))
     snr = np.sqrt(np.mean(((y - y0) / SIGMA) ** 2, axis=(0, 1)))
@@ -86,13 +98,16 @@ def test_calibration_reaches_the_drawn_snr(data) -> None:  # type: ignore[no-unt
         return hidden_outputs(u, OUTPUTS, DT, h, list(SIGMA))
 
     cases = [("sensor-lag", "pc_psia"), ("sensor-bias", "mr"),
-             ("actuator-rate-limit", "opov_cmd_deg"), ("saturation", "pc_psia")]  # fmt: skip
+             ("actuator-rate-limit", "opov_cmd_deg"), ("saturation", "pc_psia"),
+             ("saturation-low", "mr"), ("saturation-two-sided", "s_hpft_rpm"),
+             ("output-cubic", "pc_psia"), ("output-quadratic", "s_hpot_rpm"),
+             ("input-cubic", "fpov_cmd_deg"), ("level-lag", "mr")]  # fmt: skip
     for name, ch in cases:
-        h, snr = _calibrate(name, ch, 1.0, 2.0, make, y0, SIGMA)
+        h, snr = _calibrate(name, ch, 1.0, 2.0, make, y0, SIGMA, u)
         assert snr == pytest.approx(2.0, rel=1e-3)
         assert _snr(make(h), y0, SIGMA) == pytest.approx(snr, rel=1e-9)
     # a target beyond the physical limit keeps the SNR the limit gives
-    h, snr = _calibrate("inlet-pressure", "engine", 1.0, 1e4, make, y0, SIGMA)
+    h, snr = _calibrate("inlet-pressure", "engine", 1.0, 1e4, make, y0, SIGMA, u)
     assert h.theta == 20.0
     assert snr < 1e4
 
@@ -108,10 +123,31 @@ def test_equivalents() -> None:
         HiddenEffect("stiction", "mr", 1.0)
 
 
+@pytest.mark.parametrize(
+    ("name", "k"), [("output-cubic", 0.05), ("output-cubic", -0.05), ("output-quadratic", 0.05)]
+)
+def test_a_small_hidden_map_is_its_candidate_at_the_equivalent(name: str, k: float) -> None:
+    # the sinh / asinh / exponential maps against the candidate's polynomial at the
+    # first-order equivalent: the difference is of the next order, k^3 z^5 (k^2 z^3)
+    from ssme_detect.gap.effects import EFFECTS
+    from ssme_detect.gap.hidden import _sensor
+
+    m, sd = 100.0, 5.0
+    y = m + sd * np.linspace(-2.0, 2.0, 201)
+    h = HiddenEffect(name, "pc_psia", k, (m, sd))
+    made = _sensor(y, h, 0.01, 1.0)
+    c = equivalent(h, np.zeros(1), 0.0)
+    fitted = EFFECTS[name].apply(y, c, 0.01, m)
+    change = np.max(np.abs(made - y))
+    assert np.max(np.abs(made - fitted)) < 0.05 * change
+
+
 def test_draws_cover_the_library_and_the_snr_range() -> None:
     rng = np.random.default_rng(0)
     draws = [draw_effect(rng) for _ in range(2000)]
-    assert {d[0] for d in draws} == set(EFFECTS)
+    # every effect the engine can hide; the stiffness needs a state-space simulator
+    assert {d[0] for d in draws} == set(EFFECTS) - {"stiffness"} == set(TRIAL_EFFECTS)
+    assert {d[0] for d in (draw_effect(rng, SSME_EFFECTS) for _ in range(500))} == set(SSME_EFFECTS)
     snr = np.array([d[3] for d in draws])
     assert snr.min() >= SNR_RANGE[0]
     assert snr.max() <= SNR_RANGE[1]

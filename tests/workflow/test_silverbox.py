@@ -81,14 +81,22 @@ def test_the_whole_tutorial(tmp_path: Path) -> None:
         quarters = fig[name]["arrow"]["alarm_fraction_by_quarter"]
         assert quarters == sorted(quarters)  # more alarms as the amplitude grows
         assert quarters[-1] > 5 * 0.01
-    # the gap tool on the arrow pieces: the linear model's error is largest at large
-    # |displacement| (the README's hardening spring), both signs; none of the named effects
-    # is a cubic stiffness, so the honest verdict is "unexplained", not a wrong name
+    # the gap tool on the arrow pieces (issue 18's "done when"): the linear model's error
+    # is largest at large |displacement| (the README's hardening spring), both signs of it
+    # in the level bins and one bin of amplitude; where it lies says amplitude; the verdict
+    # is the amplitude-dependent stiffness, fed back from the displacement to the force,
+    # and it shrinks the held-out error by at least 1.3
     gap = fig["gap"]
     low, inner_lo, inner_hi, high = gap["nrmse_by_level_quartile"]
     assert min(low, high) > 1.5 * max(inner_lo, inner_hi)
-    assert gap["verdict"] == "unexplained"
-    assert gap["best"]["shrink_ratio"] < 1.1  # no candidate shrinks the held-out error
+    amp = gap["nrmse_by_amplitude_quartile"]
+    assert amp == sorted(amp)
+    assert (gap["where"]["dimension"], gap["where"]["group"]) == ("amplitude", "large")
+    assert (gap["verdict"], gap["verdict_channel"]) == ("stiffness", "displacement_v->force_v")
+    assert gap["best"]["shrink_ratio"] >= 1.3
+    before, after = gap["heldout_nrmse"]
+    assert before / after >= 1.3
+    assert gap["best"]["params"]["cubic force"] > 0  # hardening, not softening
     # the benchmark on the identified model: a sensor step of 3.4 noise SDs is in the
     # free-running model's residual (eq. 12) from its first sample, for every detector
     bench = fig["benchmark"]

@@ -350,6 +350,13 @@ def gap_trials_cmd(
         typer.Option(help="Campaign seed (effects, magnitudes, profiles).", min=0, max=SEED_MAX),
     ] = 0,
     jobs: Annotated[int, typer.Option(help="joblib workers (-1: every core).")] = -1,
+    effects: Annotated[
+        str,
+        typer.Option(
+            help="'all': every effect the engine can hide, all candidates; 'ssme': the "
+            "study's 14 effects and candidates only (the 0.3 check)."
+        ),
+    ] = "all",
     report: Annotated[Path | None, typer.Option(help="Folder for trials.md.")] = None,
     json_path: JsonOpt = None,
     quiet: QuietOpt = False,
@@ -357,12 +364,15 @@ def gap_trials_cmd(
     """The blind check of `gap`: hidden effects made inside the engine, diagnosed, scored."""
     from ssme_detect.core.fileio import atomic_write, ensure_folder
     from ssme_detect.gap.report import trials_markdown
-    from ssme_detect.gap.trials import gap_trials
+    from ssme_detect.gap.trials import TrialSettings, gap_trials
 
+    if effects not in ("all", "ssme"):
+        raise ConfigError(f"--effects must be 'all' or 'ssme'; got {describe(effects)}")
     workers = jobs_of("--jobs", jobs)
     with session(quiet, files={"--json": json_path}, folders={"--report": report}):
-        doc = gap_trials(n, seed, n_jobs=workers)
-        emit(json_path, doc, {"command": "gap-trials", "n": n, "seed": seed}, seed)
+        doc = gap_trials(n, seed, n_jobs=workers, settings=TrialSettings(effects=effects))
+        config = {"command": "gap-trials", "n": n, "seed": seed, "effects": effects}
+        emit(json_path, doc, config, seed)
         text = trials_markdown(doc)
         if report is not None:
             ensure_folder(report)

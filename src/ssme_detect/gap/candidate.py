@@ -36,12 +36,14 @@ Simulator = Callable[[np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class Candidate:
-    """An effect on one channel (an output for sensor effects, an input otherwise)."""
+    """An effect on one channel (an output for sensor effects, an input otherwise; for a
+    feedback effect the input ``index``, fed by the output ``source``)."""
 
     effect: Effect
     channel: str
     index: int
-    ref: float = 0.0  # the calibration runs' statistic the effect is defined against
+    ref: float | tuple[float, float] = 0.0  # the runs' statistic the effect is defined by
+    source: int = -1
 
 
 def candidates(
@@ -51,8 +53,10 @@ def candidates(
     resimulate: bool,
     engine: bool = False,
     exclude: Sequence[str] = (),
+    feedback: bool = False,
 ) -> tuple[list[Candidate], list[dict[str, str]]]:
-    """Every candidate that can be tested, and those that cannot (with the reason)."""
+    """Every candidate that can be tested, and those that cannot (with the reason);
+    ``feedback``: the simulator runs feedback effects (it gives its state-space form)."""
     for name in exclude:
         if name not in EFFECTS:
             raise ConfigError(
@@ -72,6 +76,13 @@ def candidates(
                 untested.append(
                     {"effect": e.name, "why": "acts on the inputs: needs a model to re-run"}
                 )
+        elif e.acts_on == "feedback":
+            if feedback:
+                todo += [Candidate(e, f"{o}->{i}", q, source=j)
+                         for j, o in enumerate(outputs) for q, i in enumerate(inputs)]  # fmt: skip
+            else:
+                why = "feeds an output back to an input: needs a state-space simulator"
+                untested.append({"effect": e.name, "why": why})
         elif engine:
             todo.append(Candidate(e, "engine", -1))
         else:
@@ -81,7 +92,9 @@ def candidates(
     return todo, untested
 
 
-def apply_effect(e: Effect, x: np.ndarray, theta: float, dt: float, ref: float = 0.0) -> np.ndarray:
+def apply_effect(
+    e: Effect, x: np.ndarray, theta: float, dt: float, ref: float | tuple[float, float] = 0.0
+) -> np.ndarray:
     """The effect on a channel with gaps: the recursion runs through them on held values,
     and the gaps stay gaps (a dropout must not spread through a filter)."""
     if e.apply is None:
@@ -123,9 +136,10 @@ def predict(
     steps = [*fixed, (c, theta)]
     inputs = [(k, t) for k, t in steps if k.effect.acts_on == "input"]
     process = [(k, t) for k, t in steps if k.effect.acts_on == "engine"]
-    if inputs or process:
+    loops = [(k, t) for k, t in steps if k.effect.acts_on == "feedback"]
+    if inputs or process or loops:
         if simulate is None:
-            names = sorted({k.effect.name for k, _ in [*inputs, *process]})
+            names = sorted({k.effect.name for k, _ in [*inputs, *process, *loops]})
             raise ConfigError(
                 f"effects {names} act on the inputs or the engine: they need a simulator "
                 "to re-run; got None"
@@ -133,7 +147,15 @@ def predict(
         run = simulate
         for k, t in process:
             run = run.with_effect(k.effect.name, t)  # type: ignore[attr-defined]
-        out = run(with_input_effects(inputs, u, dt))
+        uu = with_input_effects(inputs, u, dt)
+        if loops:
+            from ssme_detect.gap.feedback import FeedbackTerm
+
+            terms = [FeedbackTerm(k.index, k.source, t, *k.ref)  # type: ignore[misc]
+                     for k, t in loops]  # fmt: skip
+            out = run.feedback(uu, terms)  # type: ignore[attr-defined]
+        else:
+            out = run(uu)
     else:
         out = y_sim.copy()
     for k, t in steps:
@@ -154,14 +176,36 @@ def with_reference(
         return c
     if kind == "mean" and c.channel in design:
         return replace(c, ref=float(design[c.channel]))
+    if kind == "feedback":  # the output's mean, and the force's clip (gap.feedback)
+        from ssme_detect.gap.feedback import CLIP_FACTOR
+
+        y = y_sim[..., c.source]
+        centre = float(np.nanmean(y))
+        reach = float(np.nanmax(np.abs(y - centre))) or 1.0
+        return replace(c, ref=(centre, CLIP_FACTOR * reach))
     x = y_sim[..., c.index] if c.effect.acts_on == "output" else u[..., c.index]
-    ref = float(np.nanmax(x)) if kind == "max" else float(np.nanmean(x))
-    return replace(c, ref=ref)
+    stat: float | tuple[float, float]
+    if kind == "max":
+        stat = float(np.nanmax(x))
+    elif kind == "min":
+        stat = float(np.nanmin(x))
+    elif kind == "range":
+        stat = (float(np.nanmin(x)), float(np.nanmax(x)))
+    else:
+        stat = float(np.nanmean(x))
+    return replace(c, ref=stat)
 
 
 def effect_scale(c: Candidate, u: np.ndarray, y_sim: np.ndarray) -> float:
+    r"""The channel's scale the effect's bounds are set by: an output's standard deviation,
+    an input's range; for a feedback force :math:`\sigma_y^3/\sigma_u` (a cubic force of
+    :math:`c = 1/\text{scale}` is one input standard deviation at a one-sigma excursion)."""
     if c.effect.acts_on == "engine":
         return 1.0  # bounds in physical units
+    if c.effect.acts_on == "feedback":
+        sy = float(np.nanstd(y_sim[..., c.source])) or 1.0
+        su = float(np.nanstd(u[..., c.index])) or 1.0
+        return sy**3 / su
     x = y_sim[..., c.index] if c.effect.acts_on == "output" else u[..., c.index]
     if c.effect.acts_on == "output":
         return float(np.nanstd(x)) or 1.0

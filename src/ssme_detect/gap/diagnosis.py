@@ -16,7 +16,11 @@ inputs, :mod:`~ssme_detect.gap.align`) or a simulator it can re-run
 3. *how much*: NRMSE before and after on held-out runs (split by run: every
    ``heldout_every``-th run, at least one), the shrink ratio, the held-out residual's
    whiteness before and after the correction, and the false-alarm rate of a detector
-   designed on the simulator (:mod:`~ssme_detect.gap.how_much`).
+   designed on the simulator (:mod:`~ssme_detect.gap.how_much`);
+4. when no named effect explains the gap: the significant partial corrections
+   (``partial``) and a description of what is left, its class and how far a correction
+   of that class shrinks it on the held-out runs (``description``,
+   :mod:`~ssme_detect.gap.describe`).
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from ssme_detect.gap.align import align_runs, run_length
 from ssme_detect.gap.attribution import attribute
 from ssme_detect.gap.bands import FLOOR_DB, band_coherence, bands_for, input_power, welch_nperseg
 from ssme_detect.gap.candidate import candidates
+from ssme_detect.gap.describe import describe_leftover
 from ssme_detect.gap.how_much import how_much
 from ssme_detect.gap.localise import localise
 from ssme_detect.gap.model_error import ModelErrorModel, fit_model_error
@@ -132,6 +137,18 @@ class GapResult:
     inputs: tuple[str, ...] = ()
     heldout: list[str] = field(default_factory=list)
     how_much: dict[str, Any] = field(default_factory=dict)
+    description: dict[str, Any] | None = None
+
+    @property
+    def partial(self) -> list[dict[str, Any]]:
+        """The significant named corrections that do not explain the whole gap, each with
+        its held-out shrink and the share of the gap it leaves."""
+        return [
+            {"effect": f.effect, "channel": f.channel, "params": f.params,
+             "evidence": f.evidence, "shrink_ratio": f.shrink_ratio, "leftover": f.leftover}
+            for f in self.attribution.ranking
+            if f.significant and not f.adequate
+        ]  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         """The contract: where, ranking, verdict, verdict_channel, tied (and more)."""
@@ -141,6 +158,8 @@ class GapResult:
             "ranking": [f.to_dict() for f in a.ranking],
             "verdict": a.verdict,
             "verdict_channel": a.verdict_channel,
+            "partial": self.partial,
+            "description": self.description,
             "tied": a.tied,
             "pair": a.pair,
             "untested": a.untested,
@@ -378,9 +397,11 @@ def diagnose_gap(
     where["whiteness"] = correlations(e, real.u)
     where["localisation"] = localise(where, real.outputs, real.names)
 
+    loops = getattr(simulator, "state_space", None) is not None  # feedback effects can run
     cands, untested = candidates(
-        real.inputs, real.outputs, resimulate=simulator is not None, engine=engine, exclude=exclude
-    )
+        real.inputs, real.outputs, resimulate=simulator is not None, engine=engine,
+        exclude=exclude, feedback=loops,
+    )  # fmt: skip
     nv = None
     if noise_var is not None:
         nv = {real.outputs.index(k): float(v) for k, v in noise_var.items() if k in real.outputs}
@@ -406,5 +427,14 @@ def diagnose_gap(
         noise_var=noise_var,
         simulate=simulator,
     )
+    description = None
+    if att.verdict == "unexplained":
+        stage("what is left: its class, and a correction of that class on held-out runs")
+        description = describe_leftover(
+            (real.y[cal], real.u[cal], y_sim[cal]),
+            (real.y[held], real.u[held], y_sim[held]),
+            real.outputs.index(where["worst_channel"]),
+            where,
+        )
     return GapResult(GapWhere(**where), att, mem, e, real.t_s, real.outputs, real.inputs,
-                     [real.names[i] for i in held], much)  # fmt: skip
+                     [real.names[i] for i in held], much, description)  # fmt: skip

@@ -43,6 +43,23 @@ Process:
   held-out: the simulator's side, no real data),
   :math:`y' = \min(y, y_{\max} - s)` (a transducer's full scale).
 
+Beyond these, the shapes real plants have that a linear or SSME-tuned simulator lacks
+(:mod:`~ssme_detect.gap.nonlinear`, :mod:`~ssme_detect.gap.feedback`), each a stand-in for
+its family:
+
+- ``saturation-low`` :math:`s`: a floor :math:`s` above the simulated minimum;
+- ``saturation-two-sided`` :math:`s`: clipped :math:`s` inside both simulated extremes;
+- ``output-cubic`` :math:`c` and ``output-quadratic`` :math:`c`: a static output
+  nonlinearity (Wiener), :math:`y' = y + c (y - \bar y)^3` or :math:`+ c (y - \bar y)^2`;
+- ``input-cubic`` :math:`c`: a static input nonlinearity (Hammerstein),
+  :math:`u' = u + c (u - \bar u)^3`;
+- ``level-lag`` :math:`\tau_{\max}` [s]: a lag whose time constant grows from 0 at the
+  simulated minimum to :math:`\tau_{\max}` at the maximum;
+- ``stiffness`` :math:`c`: an amplitude-dependent stiffness, the cubic force
+  :math:`c (y_j - \bar y_j)^3` of an output fed back to an input inside the simulator
+  (one candidate per output and input, channel ``"output->input"``; needs a simulator
+  that gives its state-space form).
+
 ``tolerance`` is the most of the gap a candidate may leave and still explain it, on
 top of what the noise can account for (see :mod:`~ssme_detect.gap.attribution`). Three
 candidates have no shape to get wrong: an offset (``sensor-bias``), a span factor
@@ -55,9 +72,10 @@ others are first-order stand-ins for families of nonlinear or distributed behavi
 ``max_leftover`` (None). The lag's 0.05 was set on the blind check's tuning seed (see
 docs/gap.md).
 
-``reference`` names the statistic an effect is defined against (``"mean"`` or ``"max"``
-of the channel over the runs' inputs or simulated outputs), computed once and passed as
-``ref`` so that held-out runs see the same characteristic.
+``reference`` names the statistic an effect is defined against (``"mean"``, ``"max"``,
+``"min"`` or ``"range"``, the pair (min, max), of the channel over the runs' inputs or
+simulated outputs; ``"feedback"``: the output's mean and the force's clip), computed once
+and passed as ``ref`` so that held-out runs see the same characteristic.
 """
 
 from __future__ import annotations
@@ -65,15 +83,17 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ssme_detect.core.errors import ConfigError, describe
+from ssme_detect.gap import nonlinear as nl
 from ssme_detect.gap.align import shift
 
 __all__ = ["EFFECTS", "Effect", "effect"]
 
-Apply = Callable[[np.ndarray, float, float, float], np.ndarray]
+Apply = Callable[[np.ndarray, float, float, Any], np.ndarray]
 
 
 def _lag(x: np.ndarray, tau: float, dt: float, ref: float = 0.0) -> np.ndarray:
@@ -210,7 +230,8 @@ class Effect:
     kind
         ``"sensor"``, ``"actuator"`` or ``"process"``.
     acts_on
-        ``"output"``, ``"input"`` or ``"engine"`` (needs the engine model).
+        ``"output"``, ``"input"``, ``"engine"`` (needs the engine model) or ``"feedback"``
+        (an output's force on an input: needs a state-space simulator).
     parameter, unit
         The parameter's name and unit.
     null
@@ -221,7 +242,8 @@ class Effect:
     apply
         ``apply(x, theta, dt, ref)`` on one channel ``(N,)`` (None for engine effects).
     reference
-        ``"mean"`` or ``"max"``: the calibration runs' statistic passed as ``ref``.
+        ``"mean"``, ``"max"``, ``"min"``, ``"range"`` or ``"feedback"``: the runs'
+        statistic passed as ``ref`` (module notes).
     log_grid
         Search the parameter on a geometric grid (a rate limit spans decades).
     min_grid
@@ -292,6 +314,20 @@ EFFECTS: dict[str, Effect] = {
                lambda s, dt: (-20.0, 20.0), None),
         Effect("saturation", "process", "output", "margin", "channel units", 0.0,
                lambda s, dt: (0.0, 3 * s), _sat, "max"),
+        Effect("saturation-low", "process", "output", "margin", "channel units", 0.0,
+               lambda s, dt: (0.0, 3 * s), nl.floor, "min"),
+        Effect("saturation-two-sided", "process", "output", "margin", "channel units", 0.0,
+               lambda s, dt: (0.0, 3 * s), nl.clip_both, "range"),
+        Effect("output-cubic", "process", "output", "cubic coefficient", "1/channel units^2",
+               0.0, lambda s, dt: (-0.5 / s**2, 0.5 / s**2), nl.cubic, "mean"),
+        Effect("output-quadratic", "process", "output", "quadratic coefficient",
+               "1/channel units", 0.0, lambda s, dt: (-0.5 / s, 0.5 / s), nl.quadratic, "mean"),
+        Effect("input-cubic", "process", "input", "cubic coefficient", "1/input units^2", 0.0,
+               lambda s, dt: (-2.0 / s**2, 2.0 / s**2), nl.cubic, "mean"),
+        Effect("level-lag", "process", "output", "tau at the top", "s", 0.0,
+               lambda s, dt: (0.0, 50 * dt), nl.level_lag, "range"),
+        Effect("stiffness", "process", "feedback", "cubic force", "input units/output units^3",
+               0.0, lambda s, dt: (-1.0 / s, 1.0 / s), None, "feedback"),
     )
 }  # fmt: skip
 

@@ -108,7 +108,9 @@ def fit_pair(
     single = float(np.nanmean(channel_nrmse(h_real, predict(c1, t1, h_u, h_sim, dt, simulate))))
     out: dict[str, Any] | None = None
     second: tuple[Candidate, float] | None = None
-    for c2 in cands:
+    from ssme_detect.core.progress import track
+
+    for c2 in track(cands, "which effect: a second effect on top of the best", total=len(cands)):
         if c2.effect.name == "noise" or (c2.effect.name, c2.channel) == (
             c1.effect.name,
             c1.channel,

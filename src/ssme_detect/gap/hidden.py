@@ -49,7 +49,29 @@ diagnosed as)
                             the HPFTP inlet by :math:`\Delta p / 2` (tank pressures
                             need not move together); the candidate offsets both by
                             the same amount
+``saturation-low``          a soft floor :math:`L`: :math:`y + w \ln(1 + e^{(L - y)/w})`,
+                            knee :math:`w` half the noise; the candidate clips hard
+``saturation-two-sided``    soft full scales :math:`s` inside both simulated extremes;
+                            the candidate clips hard
+``output-cubic``            a sensor map :math:`m + \sigma \sinh(k z)/k` (:math:`k > 0`)
+                            or :math:`m + \sigma \operatorname{asinh}(|k| z)/|k|`
+                            (:math:`k < 0`), :math:`z = (y - m)/\sigma`, about the
+                            channel's mean :math:`m` and SD :math:`\sigma`; the
+                            candidate is its cubic term
+``output-quadratic``        a sensor map :math:`y + \sigma (e^{k z} - 1 - k z)/k`; the
+                            candidate is its quadratic term
+``input-cubic``             the valve command through :math:`m + r \sinh(k (u - m)/r)/k`
+                            (or asinh) about the valve's design position :math:`m`
+                            (:math:`r` the commands' range) on the 4x grid, before
+                            the servo; the candidate is its cubic term on the samples
+``level-lag``               a lag on the 4x grid whose time constant follows the
+                            *lagged* value, :math:`\tau = \tau_{top}(y' - y_{\min})
+                            /(y_{\max} - y_{\min})`; the candidate's follows the
+                            simulated one
 ==========================  ========================================================
+
+The last six take the channel's levels from the nominal runs (``levels``: mean and SD,
+or minimum and maximum, or the design position and the commands' range).
 
 Each hidden effect also has the parameter its candidate would read if it explained the
 effect exactly (:func:`equivalent`), against which the blind check scores the fitted
@@ -94,6 +116,7 @@ class HiddenEffect:
     effect: str
     channel: str
     theta: float
+    levels: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         if self.effect not in EFFECTS:
@@ -187,6 +210,10 @@ def _fine_run(
         j = 0 if _valve(h.channel) == "OPOV" else 1
         for i in range(r):
             uf[i, :, j] = _stick_slip(uf[i, :, j], h.theta, dtf)
+    if h is not None and h.effect == "input-cubic":
+        j = 0 if _valve(h.channel) == "OPOV" else 1
+        centre, span = h.levels
+        uf[..., j] = centre + span * _odd_map((uf[..., j] - centre) / span, h.theta)
     from dataclasses import replace
 
     from ssme_detect.engine.faults import parse_faults
@@ -210,6 +237,24 @@ def _fine_run(
     return np.asarray(batch.noise_free()[:, pre:, list(idx)])
 
 
+def _odd_map(z: np.ndarray, k: float) -> np.ndarray:
+    r""":math:`\sinh(k z)/k` for :math:`k > 0`, :math:`\operatorname{asinh}(|k| z)/|k|` below."""
+    if k == 0:
+        return z.copy()
+    return np.sinh(k * z) / k if k > 0 else np.arcsinh(-k * z) / -k
+
+
+def _level_lag(y: np.ndarray, tau_top: float, lo: float, hi: float, dtf: float) -> np.ndarray:
+    out = np.empty_like(y)
+    z = float(y[0])
+    span = hi - lo if hi > lo else 1.0
+    for k, v in enumerate(y.tolist()):
+        tau = tau_top * min(max((z - lo) / span, 0.0), 1.0)
+        z += (1.0 - math.exp(-dtf / tau)) * (v - z) if tau > 0 else v - z
+        out[k] = z
+    return out
+
+
 def _sensor(y: np.ndarray, h: HiddenEffect, dtf: float, sigma: float) -> np.ndarray:
     """The hidden sensor effect on one channel's fine signal ``(N * FINE,)``."""
     t = np.arange(y.shape[0]) * dtf
@@ -227,6 +272,21 @@ def _sensor(y: np.ndarray, h: HiddenEffect, dtf: float, sigma: float) -> np.ndar
     if h.effect == "saturation":
         w = 0.5 * sigma
         return y - w * np.logaddexp(0.0, (y - th) / w)
+    a, b = h.levels
+    if h.effect == "saturation-low":
+        w = 0.5 * sigma
+        return y + w * np.logaddexp(0.0, (th - y) / w)
+    if h.effect == "saturation-two-sided":
+        w = 0.5 * sigma
+        low = y + w * np.logaddexp(0.0, (a + th - y) / w)
+        return low - w * np.logaddexp(0.0, (low - (b - th)) / w)
+    if h.effect == "output-cubic":
+        return a + b * _odd_map((y - a) / b, th)
+    if h.effect == "output-quadratic":
+        z = (y - a) / b
+        return y + b * (np.expm1(th * z) - th * z) / th if th != 0 else y.copy()
+    if h.effect == "level-lag":
+        return _level_lag(y, th, a, b, dtf)
     raise ConfigError(f"{h.effect!r} is not a hidden sensor effect")
 
 
@@ -272,13 +332,25 @@ def equivalent(h: HiddenEffect, t_s: np.ndarray, ref: float) -> float:
     """The parameter of ``h``'s candidate that would match it to first order.
 
     ``ref`` is the candidate's reference (the runs' simulated maximum for
-    ``saturation``, the pivot command for ``valve-characteristic``; ignored otherwise).
+    ``saturation``, minimum for ``saturation-low``, the pivot command for
+    ``valve-characteristic``; ignored otherwise). The odd and even maps' are their
+    leading Taylor terms; ``saturation-two-sided``'s margin and ``level-lag``'s
+    :math:`\tau_{top}` are the candidates' own.
     The drift's is the least-squares slope through the origin of its warm-up over the
     run, ``saturation``'s the margin of the full scale below ``ref``, and the valve
     characteristic's the slope change of :math:`\\theta_d (\\theta/\\theta_d)^{1+\\kappa}`
     at ``ref``.
     """
     th = h.theta
+    _a, b = h.levels
+    if h.effect == "output-cubic":  # sinh(kz)/k = z + k^2 z^3/6 + ..., asinh: z - k^2 z^3/6
+        return float(math.copysign(th * th / (6.0 * b * b), th))
+    if h.effect == "input-cubic":
+        return float(math.copysign(th * th / (6.0 * b * b), th))
+    if h.effect == "output-quadratic":  # (e^{kz} - 1 - kz)/k = k z^2/2 + ...
+        return float(th / (2.0 * b))
+    if h.effect == "saturation-low":
+        return float(th - ref)  # the floor's height above the simulated minimum
     if h.effect == "sensor-drift":
         drift = DRIFT_T_S * (1.0 - np.exp(-t_s / DRIFT_T_S))
         return float(th * np.dot(t_s, drift) / np.dot(t_s, t_s))

@@ -89,6 +89,7 @@ def gap_markdown(doc: dict[str, Any]) -> str:
         "docs/gap.md). An exact form (sensor-bias, sensor-gain, delay) explains the gap only "
         "with all three at most 3.",
     ]
+    lines += _partial_and_description(doc)
     pair = doc.get("pair")
     if pair:
         names = " + ".join(f"{e['effect']} on `{e['channel']}`" for e in pair["effects"])
@@ -124,6 +125,25 @@ def gap_markdown(doc: dict[str, Any]) -> str:
                       f"{_f(det['after_per_hour'], f0)}/h after, over {det['n_samples']} "
                       "held-out samples."]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _partial_and_description(doc: dict[str, Any]) -> list[str]:
+    """The significant corrections that do not explain it all, and what is left."""
+    out: list[str] = []
+    part = doc.get("partial") or []
+    if part:
+        out += ["", "Partial corrections (significant, but they leave too much to explain the "
+                "gap): " + "; ".join(
+                    f"{p['effect']} on `{p['channel']}` (shrink {_f(p['shrink_ratio'], '{:.2f}')}"
+                    f", gap left {_f(p['leftover'], '{:.2f}')})" for p in part) + "."]  # fmt: skip
+    d = doc.get("description")
+    if d and d.get("class"):
+        out += ["", f"What is left, described ({d['label']}): **{d['class']}**, depending on "
+                f"{d['dependence']}; a correction of that class fitted on the calibration runs "
+                f"takes the held-out NRMSE from {_f(d['heldout_nrmse_before'])} to "
+                f"{_f(d['heldout_nrmse_after'])} (shrink "
+                f"{_f(d['shrink_ratio'], '{:.2f}')})."]  # fmt: skip
+    return out
 
 
 def _where_details(w: dict[str, Any]) -> list[str]:

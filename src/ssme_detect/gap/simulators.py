@@ -31,6 +31,7 @@ import numpy as np
 from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.core.intake import RealRuns
 from ssme_detect.core.plant import Plant
+from ssme_detect.gap.feedback import FeedbackTerm, StateSpace, simulate_feedback
 
 if TYPE_CHECKING:
     from ssme_detect.engine import EngineModel
@@ -246,10 +247,31 @@ def plant_simulator(
             f"{real.dt:g} s; resample the runs onto the plant's interval (--dt)"
         )
 
-    def run(u: np.ndarray) -> np.ndarray:
-        return np.asarray(plant.simulate(u, rng=np.random.default_rng(seed)), dtype=np.float64)
+    return _PlantRun(plant, seed)
 
-    return run
+
+class _PlantRun:
+    """``plant.simulate`` with a fixed seed; ``feedback`` where the plant gives its
+    state-space form (``state_space()``: the feedback effects,
+    :mod:`~ssme_detect.gap.feedback`)."""
+
+    def __init__(self, plant: Plant, seed: int) -> None:
+        self.plant = plant
+        self.seed = seed
+        form = getattr(plant, "state_space", None)
+        self.state_space: StateSpace | None = None
+        if callable(form):
+            self.state_space = StateSpace(*form())
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        out = self.plant.simulate(u, rng=np.random.default_rng(self.seed))
+        return np.asarray(out, dtype=np.float64)
+
+    def feedback(self, u: np.ndarray, terms: Sequence[FeedbackTerm]) -> np.ndarray:
+        """The plant's outputs with the forces ``terms`` fed back to its inputs."""
+        if self.state_space is None:
+            raise ConfigError("this plant gives no state-space form: feedback cannot be run")
+        return simulate_feedback(self.state_space, np.asarray(u, dtype=np.float64), terms)
 
 
 def model_simulator(spec: str, real: RealRuns) -> tuple[Simulator, bool]:

@@ -1,10 +1,13 @@
 r"""The blind check of the gap diagnosis: hidden effects it is not told of, scored.
 
-Each trial draws one effect of the library (:data:`~ssme_detect.gap.effects.EFFECTS`,
-uniformly), its channel (uniformly among the outputs for sensor effects, among the
-inputs for actuator effects and ``valve-characteristic``; ``"engine"`` for
-``turbine-efficiency`` and ``inlet-pressure``), a sign where the effect has one, and a
-magnitude as a signal-to-noise ratio
+Each trial draws one effect (uniformly) of those the engine can hide
+(:data:`TRIAL_EFFECTS`: every effect of :data:`~ssme_detect.gap.effects.EFFECTS` but the
+``stiffness``, which needs a state-space simulator; or the study's 14,
+:data:`SSME_EFFECTS`, with ``TrialSettings(effects="ssme")``, which also leaves the others
+out of the candidates, as the 0.3 check was), its channel (uniformly among the outputs
+for sensor effects, among the inputs for actuator effects and ``valve-characteristic``;
+``"engine"`` for ``turbine-efficiency`` and ``inlet-pressure``), a sign where the effect
+has one, and a magnitude as a signal-to-noise ratio
 
 .. math::
     \mathrm{SNR} = \max_j \frac{\operatorname{RMS}_{r,k}\bigl(y^{e}_{rkj} - y_{rkj}\bigr)}
@@ -62,6 +65,8 @@ __all__ = [
     "DETECTABLE_SNR",
     "LIMITS",
     "SNR_RANGE",
+    "SSME_EFFECTS",
+    "TRIAL_EFFECTS",
     "TrialSettings",
     "draw_effect",
     "gap_trials",
@@ -91,8 +96,24 @@ LIMITS: dict[str, tuple[float, float]] = {
     "valve-characteristic": (1e-4, 0.3),  # exponent change
     "turbine-efficiency": (1e-4, 0.1),  # efficiency loss
     "inlet-pressure": (0.05, 20.0),  # psia
+    "saturation-low": (1e-3, 2.0),  # height above the runs' minimum, in channel std
+    "saturation-two-sided": (1e-3, 2.0),  # margin inside both extremes, in channel std
+    "output-cubic": (1e-3, 2.0),  # k of the sinh / asinh map
+    "output-quadratic": (1e-3, 2.0),  # k of the exponential map
+    "input-cubic": (1e-3, 3.0),  # k of the command's sinh / asinh map
+    "level-lag": (1e-3, 1.5),  # s, at the top
 }
-_SIGNED = {"sensor-bias", "sensor-drift", "sensor-gain", "valve-characteristic", "inlet-pressure"}
+#: The 14 effects of the SSME study (0.3's blind check: ``TrialSettings(effects="ssme")``).
+SSME_EFFECTS = (
+    "sensor-lag", "delay", "sensor-bias", "sensor-drift", "sensor-gain", "noise",
+    "actuator-lag", "actuator-deadband", "actuator-backlash", "actuator-rate-limit",
+    "valve-characteristic", "turbine-efficiency", "inlet-pressure", "saturation",
+)  # fmt: skip
+#: Effects the engine can hide (``stiffness`` needs a state-space simulator: not drawn).
+TRIAL_EFFECTS = (*SSME_EFFECTS, "saturation-low", "saturation-two-sided", "output-cubic",
+                 "output-quadratic", "input-cubic", "level-lag")  # fmt: skip
+_SIGNED = {"sensor-bias", "sensor-drift", "sensor-gain", "valve-characteristic", "inlet-pressure",
+           "output-cubic", "output-quadratic", "input-cubic"}  # fmt: skip
 _LINEAR = {"sensor-bias", "sensor-drift", "sensor-gain"}
 
 
@@ -105,8 +126,15 @@ class TrialSettings:
     dt: float = SAMPLE_INTERVAL_S
     n_grid: int = 11
     heldout_every: int = 3
+    effects: str = "all"
 
     def __post_init__(self) -> None:
+        if self.effects not in ("all", "ssme"):
+            raise ConfigError(
+                "TrialSettings.effects must be 'all' (every effect the engine can hide) or "
+                "'ssme' (the study's 14, and only those as candidates); got "
+                f"{describe(self.effects)}"
+            )
         if not isinstance(self.n_runs, int) or self.n_runs < 3:
             raise ConfigError(
                 f"TrialSettings.n_runs must be an integer >= 3; got {describe(self.n_runs)}"
@@ -132,9 +160,11 @@ def _sigma() -> np.ndarray:
     return np.array([DEFAULT_NOISE[c] for c in OUTPUTS])
 
 
-def draw_effect(rng: np.random.Generator) -> tuple[str, str, float, float]:
+def draw_effect(
+    rng: np.random.Generator, effects: Sequence[str] = TRIAL_EFFECTS
+) -> tuple[str, str, float, float]:
     """Effect, channel, sign and target SNR of one trial (see the module notes)."""
-    name = str(rng.choice(sorted(EFFECTS)))
+    name = str(rng.choice(sorted(effects)))
     e = EFFECTS[name]
     if e.acts_on == "output":
         channel = str(rng.choice(OUTPUTS))
@@ -173,6 +203,7 @@ def _calibrate(
     make: Callable[[HiddenEffect], np.ndarray],
     y0: np.ndarray,
     sigma: np.ndarray,
+    commands: np.ndarray,
 ) -> tuple[HiddenEffect, float]:
     """The hidden effect whose SNR is ``target`` (or the nearest its limits allow); a
     hidden full scale is set below the runs' simulated maximum of the channel."""
@@ -187,13 +218,30 @@ def _calibrate(
         return HiddenEffect(name, channel, sign * mag), mag * unit
     lo, hi = LIMITS[name]
     j = OUTPUTS.index(channel) if channel in OUTPUTS else 0
-    scale = float(np.std(y0[..., j])) if name == "saturation" else 1.0
-    top = float(np.max(y0[..., j]))
+    yj = y0[..., j]
+    scale = float(np.std(yj))
+    top, bottom = float(np.max(yj)), float(np.min(yj))
+    levels = {
+        "saturation-two-sided": (bottom, top),
+        "output-cubic": (float(np.mean(yj)), scale),
+        "output-quadratic": (float(np.mean(yj)), scale),
+        "level-lag": (bottom, top),
+    }.get(name, (0.0, 0.0))
+    if name == "input-cubic":
+        q = INPUTS.index(channel)
+        from ssme_detect.gap.simulators import EngineSimulator
+
+        design = EngineSimulator(SAMPLE_INTERVAL_S, OUTPUTS, INPUTS).design_inputs[channel]
+        levels = (float(design), float(np.ptp(commands[..., q])) or 1.0)
 
     def hidden(m: float) -> HiddenEffect:
         if name == "saturation":
             return HiddenEffect(name, channel, top - m * scale)
-        return HiddenEffect(name, channel, sign * m)
+        if name == "saturation-low":
+            return HiddenEffect(name, channel, bottom + m * scale)
+        if name == "saturation-two-sided":
+            return HiddenEffect(name, channel, m * scale, levels)
+        return HiddenEffect(name, channel, sign * m, levels)
 
     def snr(m: float) -> float:
         return _snr(make(hidden(m)), y0, sigma)
@@ -246,7 +294,8 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
     from ssme_detect.gap.simulators import EngineSimulator
 
     rng = np.random.default_rng([seed, index])
-    name, channel, sign, target = draw_effect(rng)
+    library = SSME_EFFECTS if s.effects == "ssme" else TRIAL_EFFECTS
+    name, channel, sign, target = draw_effect(rng, library)
     u = _profiles_commands(rng, s)
     sigma = _sigma()
     sim = EngineSimulator(s.dt, OUTPUTS, INPUTS)
@@ -258,7 +307,7 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
             u, OUTPUTS, s.dt, h, list(sigma), np.random.default_rng([seed, index, 2])
         )
 
-    truth, snr = _calibrate(name, channel, sign, target, make, y0, sigma)
+    truth, snr = _calibrate(name, channel, sign, target, make, y0, sigma, u)
     y = make(truth) + sigma * noise_rng.standard_normal(y0.shape)
     t = np.arange(u.shape[1]) * s.dt
     real = RealRuns(tuple(f"run{i}" for i in range(s.n_runs)), t, u, y, INPUTS, OUTPUTS)
@@ -270,12 +319,15 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
         heldout_every=s.heldout_every,
         pairs=False,
         n_grid=s.n_grid,
+        exclude=[e for e in EFFECTS if e not in library],
     )
     att = res.attribution
+    j = OUTPUTS.index(truth.channel) if truth.channel in OUTPUTS else 0
     if truth.effect == "valve-characteristic":
         ref = sim.design_inputs[truth.channel]
+    elif truth.effect == "saturation-low":  # the simulated minimum over the runs
+        ref = float(np.min(y0[..., j]))
     else:  # saturation's: the simulated maximum over the runs
-        j = OUTPUTS.index(truth.channel) if truth.channel in OUTPUTS else 0
         ref = float(np.max(y0[..., j]))
     eq = equivalent(truth, t, ref)
     mine = next(

@@ -147,6 +147,15 @@ class PlantModel:
             x = x @ a.T
         return y[0] if single else y
 
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        r"""``(A, B, C, u_bar, y_bar)`` of the free-running model (module notes):
+        :math:`x_{k+1} = A x_k + B (u_k - \bar u)`, :math:`y_k = \bar y + C x_k`. The gap
+        tool's feedback effects run through it (:mod:`~ssme_detect.gap.feedback`)."""
+        mod = self.model
+        y_bar, u_bar = mod.operating_point
+        return (np.array(mod.a), np.array(mod.b), np.array(mod.c), np.array(u_bar, float),
+                np.array(y_bar, float))  # fmt: skip
+
     def read_records(
         self, path: str | Path, *, time_column: str = "t_s", dt: float | None = None
     ) -> Records:
