@@ -43,6 +43,8 @@ bench: $(FULL)
 	$(BIN)/python benchmarks/engine_speed.py --json build/bench/engine_speed.json
 	$(BIN)/python benchmarks/detect_speed.py --json build/bench/detect_speed.json
 	$(BIN)/python benchmarks/classify_speed.py --json build/bench/classify_speed.json
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	$(BIN)/python benchmarks/gap_speed.py --json build/bench/gap_speed.json
 
 clean:
 	rm -rf $(VENV) build demo-output .pytest_cache .mypy_cache .ruff_cache

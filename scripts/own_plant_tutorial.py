@@ -37,13 +37,13 @@ MULTISINE_START = 40_650
 N_MULTISINE = 10
 
 
-GAP_PIECES = 6  # the gap step's runs: pieces of the arrow test, spread along it ...
-GAP_LENGTH = 2000  # ... of 2,000 samples (3.3 s) each, so its amplitude differs between runs
+GAP_PIECES = 6  # the gap step's runs: the arrow test cut into six pieces end to end ...
+GAP_LENGTH = ARROW_END // GAP_PIECES  # ... of 6,766 samples (11 s), of growing amplitude
 
 
 def write_runs(data: Path, out: Path) -> dict[str, list[str]]:
     """The user's data folders: train (4 multisines), normal (3), test (3), arrow (1), and
-    gap (the arrow in 6 pieces)."""
+    gap (the arrow in 6 pieces, end to end)."""
     raw = pd.read_csv(data / "SNLS80mV.csv", usecols=["V1", "V2"])
     u = raw["V1"].to_numpy(dtype=np.float64)
     y = raw["V2"].to_numpy(dtype=np.float64)
@@ -58,7 +58,7 @@ def write_runs(data: Path, out: Path) -> dict[str, list[str]]:
         "test": [f"multisine{k}" for k in range(7, 10)],
         "arrow": ["arrow"],
     }
-    starts = np.linspace(0, ARROW_END - GAP_LENGTH, GAP_PIECES).astype(int)
+    starts = np.arange(GAP_PIECES) * GAP_LENGTH
     for i, start in enumerate(starts):
         pieces[f"arrow{i}"] = (int(start), int(start) + GAP_LENGTH)
     groups["gap"] = [f"arrow{i}" for i in range(GAP_PIECES)]
@@ -204,12 +204,23 @@ def run(data: Path, out: Path) -> dict[str, object]:
     gap = json.loads((out / "gap.json").read_text())
     where = gap["where"]
     bins = where["regions"]["displacement_v"]
+    amp = where["amplitudes"]["displacement_v"]["bins"]
+    loc = where["localisation"]
+    best = gap["ranking"][0]
     figures["gap"] = {
         "verdict": gap["verdict"],
+        "verdict_channel": gap["verdict_channel"],
         "heldout_runs": gap["heldout_runs"],
         "nrmse": where["channels"]["displacement_v"],
+        "nrmse_by_run": {k: round(v["nrmse"][0], 4) for k, v in where["runs"].items()},
         "nrmse_by_level_quartile": [round(b["nrmse"][0], 4) for b in bins],
-        "best": {k: gap["ranking"][0][k] for k in ("effect", "channel", "shrink_ratio")},
+        "nrmse_by_amplitude_quartile": [round(b["nrmse"][0], 4) for b in amp],
+        "where": {k: loc[k] for k in ("dimension", "variable", "group", "share", "text")},
+        "best": {k: best[k] for k in ("effect", "channel", "params", "shrink_ratio", "leftover")},
+        "heldout_nrmse": [
+            gap["how_much"]["nrmse_before"]["displacement_v"],
+            gap["how_much"]["nrmse_after"]["displacement_v"],
+        ],
     }
     figures["benchmark"] = benchmark_step(out, model, cli)
     return figures
