@@ -17,6 +17,7 @@ import pytest
 from ssme_detect.core.intake import RealRuns
 from ssme_detect.gap import diagnose_gap
 from ssme_detect.gap.feedback import FeedbackTerm, StateSpace, simulate_feedback
+from ssme_detect.gap.report import gap_markdown
 from ssme_detect.ident import AlphaModel, AlphaStructure
 from ssme_detect.workflow.model import PlantModel
 
@@ -130,6 +131,14 @@ def test_a_hidden_static_output_effect_is_named(model: PlantModel, name: str, ma
     m, s = float(np.mean(y)), float(np.std(y))
     res = _diagnose(model, _real(model, make(y, m, s), u))
     assert (res.attribution.verdict, res.attribution.verdict_channel) == (name, "x")
+    best = res.attribution.ranking[0]
+    if name == "saturation-low":  # said as where it clips: the hidden floor, within a few
+        # knees (a hard clip's best fit to a softplus sits about ln 2 knees above it)
+        low, high = best.clip_levels
+        assert abs(low - (m - 2 * s)) < 5 * KNEE
+        assert high == math.inf
+    else:
+        assert best.clip_levels is None
 
 
 def test_a_lag_that_slows_with_the_level_is_named_level_lag(model: PlantModel) -> None:
@@ -173,6 +182,10 @@ def test_an_unexplained_gap_is_described_and_its_partial_corrections_listed(
     assert d["heldout_nrmse_after"] < d["heldout_nrmse_before"]
     assert "amplitude" in d["dependence"]
     assert "not a physical cause" in d["label"]
+    text = gap_markdown(doc)  # the report and the terminal say it too
+    assert f"What is left, described ({d['label']}): **{d['class']}**" in text
+    if doc["partial"]:
+        assert "Partial corrections (significant, but they leave too much" in text
     for p in doc["partial"]:  # significant but not enough
         fit = next(
             f

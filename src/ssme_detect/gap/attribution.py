@@ -99,6 +99,7 @@ from ssme_detect.gap.evidence import (
     vuong_z,
 )
 from ssme_detect.gap.fitting import fit_pair, fit_theta
+from ssme_detect.gap.nonlinear import clip_levels
 from ssme_detect.gap.verdict import NO_GAP_Z, Attribution, Fit, decide, explains
 from ssme_detect.gap.where import channel_nrmse
 
@@ -212,7 +213,8 @@ def attribute(
         thetas[(c.effect.name, c.channel)] = (c, theta)
         fits.append(Fit(c.effect.name, c.channel, {c.effect.parameter: theta}, float(ev),
                         before, after, float(shrink), bool(passes), left, left_z,
-                        left_cal, left_z_cal, bool(adequate), struct))  # fmt: skip
+                        left_cal, left_z_cal, bool(adequate), struct,
+                        clip_levels(c.effect.name, theta, c.ref)))  # fmt: skip
     fits.sort(key=lambda f: (not (f.significant and f.adequate), not f.significant, -f.evidence))
     verdict, channel, tied = decide(fits, tie=tie, scores=scores)
     best = fits[0] if fits else None

@@ -397,7 +397,10 @@ def diagnose_gap(
     where["whiteness"] = correlations(e, real.u)
     where["localisation"] = localise(where, real.outputs, real.names)
 
-    loops = getattr(simulator, "state_space", None) is not None  # feedback effects can run
+    # feedback effects can run: the simulator feeds back through its state-space form
+    loops = callable(getattr(simulator, "feedback", None)) and (
+        getattr(simulator, "state_space", None) is not None
+    )
     cands, untested = candidates(
         real.inputs, real.outputs, resimulate=simulator is not None, engine=engine,
         exclude=exclude, feedback=loops,

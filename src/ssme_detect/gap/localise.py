@@ -38,7 +38,7 @@ MIN_EXCESS = 0.15
 #: part) explains it.
 EXPLAINED_R2 = 0.5
 
-_QUARTER = {0: "smallest", 1: "second", 2: "third", 3: "largest"}
+_QUARTER = {1: "second", 2: "third"}
 
 
 def excess_share(fractions: Sequence[float], nrmse: Sequence[float]) -> tuple[int, float, float]:
@@ -75,10 +75,13 @@ def runs_explained(run_ms: Sequence[float], bins: Sequence[Mapping[str, Any]], j
 
 
 def _bin_name(kind: str, g: int, n_bins: int) -> str:
-    pos = _QUARTER.get(g, str(g + 1)) if n_bins == 4 else f"bin {g + 1} of {n_bins}"
-    if kind == "amplitude":
-        return {"largest": "large", "smallest": "small"}.get(pos, f"the {pos} quarter of")
-    return {"largest": "high", "smallest": "low"}.get(pos, f"the {pos} quarter of")
+    """``small`` / ``large`` (``low`` / ``high`` for a level) for the outer bins, else
+    ``second quarter`` (or ``bin 2 of 5``)."""
+    if g == 0:
+        return "small" if kind == "amplitude" else "low"
+    if g == n_bins - 1:
+        return "large" if kind == "amplitude" else "high"
+    return f"{_QUARTER[g]} quarter" if n_bins == 4 else f"bin {g + 1} of {n_bins}"
 
 
 def localise(
@@ -113,7 +116,8 @@ def localise(
             return
         rows.append({"dimension": dimension, "variable": variable, "group": groups[g],
                      "share": share, "excess_share": excess, "nrmse": n[g],
-                     "nrmse_range": [float(np.nanmin(n)), float(np.nanmax(n))]})  # fmt: skip
+                     "nrmse_range": [float(np.nanmin(n)), float(np.nanmax(n))],
+                     "groups": list(groups), "nrmse_by_group": [float(v) for v in n]})  # fmt: skip
 
     runs = where.get("runs") or {}
     if runs:
@@ -161,14 +165,17 @@ def localise(
     lo, hi = top["nrmse_range"]
     pct = f"{100 * top['share']:.0f} % of its mean square"
     if top["dimension"] in ("amplitude", "level"):
-        where_text = f"at {top['group']} {top['dimension']} of `{top['variable']}`"
+        var = f"{top['dimension']} of `{top['variable']}`"
+        outer = top["group"] in ("small", "large", "low", "high")
+        where_text = f"at {top['group']} {var}" if outer else f"in the {top['group']} of the {var}"
         detail = f"{pct} in that quarter of the samples; NRMSE {lo:.3g} to {hi:.3g} across them"
     elif top["dimension"] == "run":
         where_text = f"in run `{top['group']}`"
         detail = f"{pct}; NRMSE {lo:.3g} to {hi:.3g} across the runs"
     else:
+        by = dict(zip(top["groups"], top["nrmse_by_group"], strict=True))
         where_text = f"in the {top['group']} stretches"
-        detail = f"{pct}; NRMSE {lo:.3g} (steady or transient) to {hi:.3g}"
+        detail = f"{pct}; NRMSE {by['steady']:.3g} steady, {by['transient']:.3g} transient"
     dim = top["dimension"] if top["dimension"] != "segment" else top["group"]
     out.update(dimension=dim, variable=top["variable"], group=top["group"],
                share=top["share"], excess_share=top["excess_share"],

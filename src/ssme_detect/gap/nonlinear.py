@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-__all__ = ["clip_both", "cubic", "floor", "level_lag", "quadratic"]
+__all__ = ["clip_both", "clip_levels", "cubic", "floor", "level_lag", "quadratic"]
 
 
 def _centre(ref: float | tuple[float, float]) -> float:
@@ -82,3 +82,20 @@ def level_lag(
         prev += (-math.expm1(-dt / tau) if tau > 0 else 1.0) * (xs[k] - prev)
         out[k] = prev
     return out
+
+
+def clip_levels(
+    name: str, theta: float, ref: float | tuple[float, float]
+) -> tuple[float, float] | None:
+    """Where a fitted saturation clips, ``(low, high)`` in channel units (``-inf`` or
+    ``inf`` for an open side), rather than its margin; None for other effects."""
+    s = max(float(theta), 0.0)
+    if name == "saturation":
+        return (-math.inf, _centre(ref) - s)
+    if name == "saturation-low":
+        return (_centre(ref) + s, math.inf)
+    if name == "saturation-two-sided":
+        lo, hi = _range(ref)
+        s = min(s, 0.5 * (hi - lo))
+        return (lo + s, hi - s)
+    return None

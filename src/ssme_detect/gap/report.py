@@ -72,8 +72,13 @@ def gap_markdown(doc: dict[str, Any]) -> str:
     ]
     for f in doc["ranking"][:12]:
         ((pname, pval),) = f["params"].items()
+        param = f"{pname} = {pval:.4g}"
+        if f.get("clip_levels"):
+            lo, hi = f["clip_levels"]
+            sides = [f"{v:.4g}" for v in (lo, hi) if v is not None and np.isfinite(v)]
+            param += f" (clips at {' and '.join(sides)})"
         lines.append(
-            f"| {f['effect']} | `{f['channel']}` | {pname} = {pval:.4g} | {f['evidence']:.1f} "
+            f"| {f['effect']} | `{f['channel']}` | {param} | {f['evidence']:.1f} "
             f"| {_f(f['heldout_nrmse_before'])} | {_f(f['heldout_nrmse_after'])} "
             f"| {_f(f['shrink_ratio'], '{:.2f}')} | {_f(f.get('leftover'), '{:.2f}')} "
             f"| {_f(f.get('leftover_z'), '{:.1f}')} | {_f(f.get('leftover_z_cal'), '{:.1f}')} "
@@ -131,7 +136,7 @@ def _partial_and_description(doc: dict[str, Any]) -> list[str]:
     """The significant corrections that do not explain it all, and what is left."""
     out: list[str] = []
     part = doc.get("partial") or []
-    if part:
+    if part and doc["verdict"] == "unexplained":  # beside a verdict they are the also-rans
         out += ["", "Partial corrections (significant, but they leave too much to explain the "
                 "gap): " + "; ".join(
                     f"{p['effect']} on `{p['channel']}` (shrink {_f(p['shrink_ratio'], '{:.2f}')}"
@@ -164,7 +169,8 @@ def _where_details(w: dict[str, Any]) -> list[str]:
                 "| grouping | worst group | its share of the error | excess share "
                 "| NRMSE across the groups |", "|---|---|---|---|---|"]  # fmt: skip
         for r in ranking[:6]:
-            what = r["dimension"] + (f" of `{r['variable']}`" if r["variable"] else "")
+            dim = "steady/transient" if r["dimension"] == "segment" else r["dimension"]
+            what = dim + (f" of `{r['variable']}`" if r["variable"] else "")
             lo, hi = r["nrmse_range"]
             out.append(f"| {what} | {r['group']} | {_f(r['share'], '{:.2f}')} "
                        f"| {_f(r['excess_share'], '{:.2f}')} | {_f(lo)} to {_f(hi)} |")  # fmt: skip

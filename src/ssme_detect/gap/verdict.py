@@ -40,6 +40,7 @@ class Fit:
     leftover_z_cal: float = float("nan")
     adequate: bool = True
     structure_z: float = float("nan")
+    clip_levels: tuple[float, float] | None = None  # a saturation's (low, high), in units
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form (the ``ranking`` entries of ``ssme-detect gap``)."""
