@@ -8,7 +8,7 @@ import pytest
 from ssme_detect.engine import simulate
 from ssme_detect.engine.sensors import DEFAULT_NOISE
 from ssme_detect.gap.attribution import attribute, candidates
-from ssme_detect.gap.effects import EFFECTS, effect
+from ssme_detect.gap.effects import EFFECTS, effect, shapes
 from ssme_detect.residuals.generators import StateSpaceModel
 
 INPUTS = ("opov_cmd_deg", "fpov_cmd_deg")
@@ -42,7 +42,9 @@ def test_library_has_the_named_effects() -> None:
     }  # fmt: skip
     assert names <= set(EFFECTS)
     x = np.r_[np.zeros(10), np.ones(30)]
-    for e in EFFECTS.values():  # the null value leaves a signal unchanged
+    every = [v for e in EFFECTS.values() for v in shapes(e)]
+    assert {v.shape for v in shapes(EFFECTS["saturation"])} == {"top", "bottom", "both"}
+    for e in every:  # the null value leaves a signal unchanged, in every shape
         if e.apply is not None:
             ref = {"max": x.max(), "mean": x.mean(), "min": x.min(),
                    "range": (x.min(), x.max()), None: 0.0}[e.reference]  # fmt: skip

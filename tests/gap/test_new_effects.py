@@ -121,7 +121,7 @@ def test_stiffness_is_untested_without_a_state_space_form(model: PlantModel) -> 
         # a sensor whose span grows at the ends: m + s sinh(k z)/k, z = (y - m)/s
         ("output-cubic", lambda y, m, s: m + s * np.sinh(1.2 * (y - m) / s) / 1.2),
         # a soft floor two SD below the mean (knee a fifth of the noise)
-        ("saturation-low",
+        ("saturation",
          lambda y, m, s: (m - 2 * s) + KNEE * np.logaddexp(0.0, (y - m + 2 * s) / KNEE)),
     ],
 )  # fmt: skip
@@ -132,7 +132,7 @@ def test_a_hidden_static_output_effect_is_named(model: PlantModel, name: str, ma
     res = _diagnose(model, _real(model, make(y, m, s), u))
     assert (res.attribution.verdict, res.attribution.verdict_channel) == (name, "x")
     best = res.attribution.ranking[0]
-    if name == "saturation-low":  # said as where it clips: the hidden floor, within a few
+    if name == "saturation":  # its bottom shape, said as where it clips: the floor, within a few
         # knees (a hard clip's best fit to a softplus sits about ln 2 knees above it)
         low, high = best.clip_levels
         assert abs(low - (m - 2 * s)) < 5 * KNEE

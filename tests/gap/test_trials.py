@@ -56,8 +56,9 @@ def test_the_nominal_fine_run_is_the_simulator(data) -> None:  # type: ignore[no
         (HiddenEffect("inlet-pressure", "engine", 10.0), None),
         (HiddenEffect("output-cubic", "pc_psia", 0.5, (2500.0, 300.0)), "pc_psia"),
         (HiddenEffect("output-quadratic", "mr", -0.5, (6.0, 0.2)), "mr"),
-        (HiddenEffect("saturation-two-sided", "s_hpot_rpm", 300.0, (24000.0, 28000.0)),
+        (HiddenEffect("saturation", "s_hpot_rpm", 300.0, (24000.0, 28000.0), "both"),
          "s_hpot_rpm"),
+        (HiddenEffect("saturation", "mr", 5.9, shape="bottom"), "mr"),
         (HiddenEffect("level-lag", "pc_psia", 0.3, (2000.0, 3000.0)), "pc_psia"),
         (HiddenEffect("input-cubic", "opov_cmd_deg", 1.0, (70.0, 10.0)), None),
     ],
@@ -99,11 +100,15 @@ def test_calibration_reaches_the_drawn_snr(data) -> None:  # type: ignore[no-unt
 
     cases = [("sensor-lag", "pc_psia"), ("sensor-bias", "mr"),
              ("actuator-rate-limit", "opov_cmd_deg"), ("saturation", "pc_psia"),
-             ("saturation-low", "mr"), ("saturation-two-sided", "s_hpft_rpm"),
              ("output-cubic", "pc_psia"), ("output-quadratic", "s_hpot_rpm"),
              ("input-cubic", "fpov_cmd_deg"), ("level-lag", "mr")]  # fmt: skip
     for name, ch in cases:
         h, snr = _calibrate(name, ch, 1.0, 2.0, make, y0, SIGMA, u)
+        assert snr == pytest.approx(2.0, rel=1e-3)
+        assert _snr(make(h), y0, SIGMA) == pytest.approx(snr, rel=1e-9)
+    for shape in ("bottom", "both"):  # a saturation's other shapes
+        h, snr = _calibrate("saturation", "mr", 1.0, 2.0, make, y0, SIGMA, u, shape)
+        assert h.shape == shape
         assert snr == pytest.approx(2.0, rel=1e-3)
         assert _snr(make(h), y0, SIGMA) == pytest.approx(snr, rel=1e-9)
     # a target beyond the physical limit keeps the SNR the limit gives
@@ -146,7 +151,8 @@ def test_draws_cover_the_library_and_the_snr_range() -> None:
     rng = np.random.default_rng(0)
     draws = [draw_effect(rng) for _ in range(2000)]
     # every effect the engine can hide; the stiffness needs a state-space simulator
-    assert {d[0] for d in draws} == set(EFFECTS) - {"stiffness"} == set(TRIAL_EFFECTS)
+    assert {d[0] for d in draws} == set(EFFECTS) - {"stiffness"}
+    assert set(TRIAL_EFFECTS) == set(EFFECTS) - {"stiffness"}
     assert {d[0] for d in (draw_effect(rng, SSME_EFFECTS) for _ in range(500))} == set(SSME_EFFECTS)
     snr = np.array([d[3] for d in draws])
     assert snr.min() >= SNR_RANGE[0]

@@ -119,6 +119,30 @@ __all__ = [
 ]
 
 
+def _best_shape(
+    group: Sequence[Candidate],
+    cal: tuple[np.ndarray, np.ndarray, np.ndarray],
+    dt: float,
+    weights: np.ndarray,
+    simulate: Simulator | None,
+    n_grid: int,
+) -> tuple[Candidate, float, np.ndarray]:
+    """The shape of ``group`` (one effect on one channel) of the least weighted misfit on
+    the calibration runs, its parameter and its prediction."""
+    real, u, y_sim = cal
+    best: tuple[float, Candidate, float, np.ndarray] | None = None
+    for c in group:
+        theta = fit_theta(c, real, u, y_sim, dt, weights, simulate, n_grid)
+        pred = predict(c, theta, u, y_sim, dt, simulate)
+        rss, _ = channel_rss(real, pred)
+        with np.errstate(over="ignore"):
+            cost = float(np.sum(rss * weights))
+        if best is None or cost < best[0]:
+            best = (cost, c, theta, pred)
+    assert best is not None  # a group holds at least one shape
+    return best[1], best[2], best[3]
+
+
 def attribute(
     cal: tuple[np.ndarray, np.ndarray, np.ndarray],
     held: tuple[np.ndarray, np.ndarray, np.ndarray],
@@ -170,7 +194,13 @@ def attribute(
     scores: dict[tuple[str, str], np.ndarray] = {}
     from ssme_detect.core.progress import track
 
-    for c in track(cands, "which effect: fitting the candidates", total=len(cands)):
+    # an effect fitted in several shapes (a saturation at the top, the bottom or both
+    # ends) is one candidate per channel: its best-fitting shape (gap.effects.SHAPES)
+    groups: dict[tuple[str, str], list[Candidate]] = {}
+    for c in cands:
+        groups.setdefault((c.effect.name, c.channel), []).append(c)
+    for group in track(list(groups.values()), "which effect: fitting the candidates"):
+        c = group[0]
         if c.effect.name == "noise":
             var0 = (noise_var or {}).get(c.index)
             if var0 is None or n0[c.index] == 0:
@@ -188,8 +218,7 @@ def attribute(
             fits.append(Fit(c.effect.name, c.channel, {c.effect.parameter: sigma}, float(ev),
                             b, b, 1.0, bool(ev >= threshold and white)))  # fmt: skip
             continue
-        theta = fit_theta(c, real, u, y_sim, dt, weights, simulate, n_grid)
-        pred = predict(c, theta, u, y_sim, dt, simulate)
+        c, theta, pred = _best_shape(group, (real, u, y_sim), dt, weights, simulate, n_grid)
         rss1, n1 = channel_rss(real, pred)
         ev = bic0 - bic(rss1, n1, 1)
         h_pred = predict(c, theta, h_u, h_sim, dt, simulate)
@@ -214,7 +243,7 @@ def attribute(
         fits.append(Fit(c.effect.name, c.channel, {c.effect.parameter: theta}, float(ev),
                         before, after, float(shrink), bool(passes), left, left_z,
                         left_cal, left_z_cal, bool(adequate), struct,
-                        clip_levels(c.effect.name, theta, c.ref)))  # fmt: skip
+                        clip_levels(c.effect.name, theta, c.ref, c.effect.reference)))  # fmt: skip
     fits.sort(key=lambda f: (not (f.significant and f.adequate), not f.significant, -f.evidence))
     verdict, channel, tied = decide(fits, tie=tie, scores=scores)
     best = fits[0] if fits else None

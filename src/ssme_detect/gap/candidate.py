@@ -17,7 +17,7 @@ import numpy as np
 
 from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.core.intake import hold_gaps
-from ssme_detect.gap.effects import EFFECTS, Effect
+from ssme_detect.gap.effects import EFFECTS, Effect, shapes
 
 __all__ = [
     "Candidate",
@@ -56,11 +56,15 @@ def candidates(
     feedback: bool = False,
 ) -> tuple[list[Candidate], list[dict[str, str]]]:
     """Every candidate that can be tested, and those that cannot (with the reason);
-    ``feedback``: the simulator runs feedback effects (it gives its state-space form)."""
+    ``feedback``: the simulator runs feedback effects (it gives its state-space form).
+    ``exclude`` names effects, or one shape of one as ``"NAME:SHAPE"``
+    (``"saturation:both"``)."""
     for name in exclude:
-        if name not in EFFECTS:
+        base, _, shape = name.partition(":")
+        if base not in EFFECTS or (shape and shape not in {v.shape for v in shapes(EFFECTS[base])}):
             raise ConfigError(
-                f"exclude must name effects among {sorted(EFFECTS)}; got {describe(name)}"
+                f"exclude must name effects among {sorted(EFFECTS)} (or NAME:SHAPE of a "
+                f"saturation: top, bottom, both); got {describe(name)}"
             )
     todo: list[Candidate] = []
     untested: list[dict[str, str]] = []
@@ -68,7 +72,8 @@ def candidates(
         if e.name in exclude:
             continue
         if e.acts_on == "output":
-            todo += [Candidate(e, ch, j) for j, ch in enumerate(outputs)]
+            kept = [v for v in shapes(e) if f"{v.name}:{v.shape}" not in exclude]
+            todo += [Candidate(v, ch, j) for j, ch in enumerate(outputs) for v in kept]
         elif e.acts_on == "input":
             if resimulate:
                 todo += [Candidate(e, ch, j) for j, ch in enumerate(inputs)]

@@ -47,8 +47,9 @@ Beyond these, the shapes real plants have that a linear or SSME-tuned simulator 
 (:mod:`~ssme_detect.gap.nonlinear`, :mod:`~ssme_detect.gap.feedback`), each a stand-in for
 its family:
 
-- ``saturation-low`` :math:`s`: a floor :math:`s` above the simulated minimum;
-- ``saturation-two-sided`` :math:`s`: clipped :math:`s` inside both simulated extremes;
+- ``saturation`` in two more shapes (:data:`SHAPES`): a floor :math:`s` above the
+  simulated minimum, and clips :math:`s` inside both simulated extremes; a channel's
+  best-fitting shape stands for the saturation, and ``clip_levels`` says where it clips;
 - ``output-cubic`` :math:`c` and ``output-quadratic`` :math:`c`: a static output
   nonlinearity (Wiener), :math:`y' = y + c (y - \bar y)^3` or :math:`+ c (y - \bar y)^2`;
 - ``input-cubic`` :math:`c`: a static input nonlinearity (Hammerstein),
@@ -91,7 +92,7 @@ from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.gap import nonlinear as nl
 from ssme_detect.gap.align import shift
 
-__all__ = ["EFFECTS", "Effect", "effect"]
+__all__ = ["EFFECTS", "SHAPES", "Effect", "effect", "shapes"]
 
 Apply = Callable[[np.ndarray, float, float, Any], np.ndarray]
 
@@ -252,6 +253,9 @@ class Effect:
     tolerance
         The largest leftover fraction of the gap with which the candidate still explains
         it (None: the diagnosis's ``max_leftover``; see the module notes).
+    shape
+        For an effect fitted in several shapes (:data:`SHAPES`), which one (``"top"``,
+        ``"bottom"``, ``"both"`` for the saturation); ``""`` otherwise.
     pieces
         For an effect whose output changes with :math:`\theta` only in steps (a
         deadband): ``pieces(x, lo, hi)`` on the runs ``x`` ``(R, N)`` gives one
@@ -273,6 +277,7 @@ class Effect:
     min_grid: int = 0
     tolerance: float | None = None
     pieces: Callable[[np.ndarray, float, float], tuple[np.ndarray, np.ndarray] | None] | None = None
+    shape: str = ""
 
     def allowed_leftover(self, max_leftover: float) -> float:
         """The leftover fraction this candidate may leave: its ``tolerance``, at most
@@ -313,11 +318,7 @@ EFFECTS: dict[str, Effect] = {
         Effect("inlet-pressure", "process", "engine", "offset", "psia", 0.0,
                lambda s, dt: (-20.0, 20.0), None),
         Effect("saturation", "process", "output", "margin", "channel units", 0.0,
-               lambda s, dt: (0.0, 3 * s), _sat, "max"),
-        Effect("saturation-low", "process", "output", "margin", "channel units", 0.0,
-               lambda s, dt: (0.0, 3 * s), nl.floor, "min"),
-        Effect("saturation-two-sided", "process", "output", "margin", "channel units", 0.0,
-               lambda s, dt: (0.0, 3 * s), nl.clip_both, "range"),
+               lambda s, dt: (0.0, 3 * s), _sat, "max", shape="top"),
         Effect("output-cubic", "process", "output", "cubic coefficient", "1/channel units^2",
                0.0, lambda s, dt: (-0.5 / s**2, 0.5 / s**2), nl.cubic, "mean"),
         Effect("output-quadratic", "process", "output", "quadratic coefficient",
@@ -330,6 +331,26 @@ EFFECTS: dict[str, Effect] = {
                0.0, lambda s, dt: (-1.0 / s, 1.0 / s), None, "feedback"),
     )
 }  # fmt: skip
+
+
+#: Effects fitted in several shapes, each a variant of one name: the best-fitting shape of a
+#: channel stands for the effect (a clip at the top, the bottom or both ends is one
+#: saturation, told apart by where it clips; a near-duplicate name would stand in for the
+#: other whenever only one end is reached).
+SHAPES: dict[str, tuple[Effect, ...]] = {
+    "saturation": (
+        EFFECTS["saturation"],
+        Effect("saturation", "process", "output", "margin", "channel units", 0.0,
+               lambda s, dt: (0.0, 3 * s), nl.floor, "min", shape="bottom"),
+        Effect("saturation", "process", "output", "margin", "channel units", 0.0,
+               lambda s, dt: (0.0, 3 * s), nl.clip_both, "range", shape="both"),
+    ),
+}  # fmt: skip
+
+
+def shapes(e: Effect) -> tuple[Effect, ...]:
+    """The shapes ``e`` is fitted in (itself alone for most effects)."""
+    return SHAPES.get(e.name, (e,))
 
 
 def effect(name: str) -> Effect:

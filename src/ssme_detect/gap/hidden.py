@@ -49,9 +49,9 @@ diagnosed as)
                             the HPFTP inlet by :math:`\Delta p / 2` (tank pressures
                             need not move together); the candidate offsets both by
                             the same amount
-``saturation-low``          a soft floor :math:`L`: :math:`y + w \ln(1 + e^{(L - y)/w})`,
+``saturation`` (bottom)     a soft floor :math:`L`: :math:`y + w \ln(1 + e^{(L - y)/w})`,
                             knee :math:`w` half the noise; the candidate clips hard
-``saturation-two-sided``    soft full scales :math:`s` inside both simulated extremes;
+``saturation`` (both)       soft full scales :math:`s` inside both simulated extremes;
                             the candidate clips hard
 ``output-cubic``            a sensor map :math:`m + \sigma \sinh(k z)/k` (:math:`k > 0`)
                             or :math:`m + \sigma \operatorname{asinh}(|k| z)/|k|`
@@ -117,6 +117,7 @@ class HiddenEffect:
     channel: str
     theta: float
     levels: tuple[float, float] = (0.0, 0.0)
+    shape: str = "top"  # of a saturation: "top", "bottom" or "both"
 
     def __post_init__(self) -> None:
         if self.effect not in EFFECTS:
@@ -269,17 +270,15 @@ def _sensor(y: np.ndarray, h: HiddenEffect, dtf: float, sigma: float) -> np.ndar
         return y + th * DRIFT_T_S * (1.0 - np.exp(-t / DRIFT_T_S))
     if h.effect == "sensor-gain":
         return (1.0 + th) * y
+    a, b = h.levels
     if h.effect == "saturation":
         w = 0.5 * sigma
+        if h.shape == "bottom":
+            return y + w * np.logaddexp(0.0, (th - y) / w)
+        if h.shape == "both":
+            low = y + w * np.logaddexp(0.0, (a + th - y) / w)
+            return low - w * np.logaddexp(0.0, (low - (b - th)) / w)
         return y - w * np.logaddexp(0.0, (y - th) / w)
-    a, b = h.levels
-    if h.effect == "saturation-low":
-        w = 0.5 * sigma
-        return y + w * np.logaddexp(0.0, (th - y) / w)
-    if h.effect == "saturation-two-sided":
-        w = 0.5 * sigma
-        low = y + w * np.logaddexp(0.0, (a + th - y) / w)
-        return low - w * np.logaddexp(0.0, (low - (b - th)) / w)
     if h.effect == "output-cubic":
         return a + b * _odd_map((y - a) / b, th)
     if h.effect == "output-quadratic":
@@ -331,10 +330,10 @@ def hidden_outputs(
 def equivalent(h: HiddenEffect, t_s: np.ndarray, ref: float) -> float:
     """The parameter of ``h``'s candidate that would match it to first order.
 
-    ``ref`` is the candidate's reference (the runs' simulated maximum for
-    ``saturation``, minimum for ``saturation-low``, the pivot command for
+    ``ref`` is the candidate's reference (the runs' simulated maximum for a
+    ``saturation`` at the top, minimum for one at the bottom, the pivot command for
     ``valve-characteristic``; ignored otherwise). The odd and even maps' are their
-    leading Taylor terms; ``saturation-two-sided``'s margin and ``level-lag``'s
+    leading Taylor terms; a two-sided saturation's margin and ``level-lag``'s
     :math:`\tau_{top}` are the candidates' own.
     The drift's is the least-squares slope through the origin of its warm-up over the
     run, ``saturation``'s the margin of the full scale below ``ref``, and the valve
@@ -349,8 +348,10 @@ def equivalent(h: HiddenEffect, t_s: np.ndarray, ref: float) -> float:
         return float(math.copysign(th * th / (6.0 * b * b), th))
     if h.effect == "output-quadratic":  # (e^{kz} - 1 - kz)/k = k z^2/2 + ...
         return float(th / (2.0 * b))
-    if h.effect == "saturation-low":
+    if h.effect == "saturation" and h.shape == "bottom":
         return float(th - ref)  # the floor's height above the simulated minimum
+    if h.effect == "saturation" and h.shape == "both":
+        return float(th)
     if h.effect == "sensor-drift":
         drift = DRIFT_T_S * (1.0 - np.exp(-t_s / DRIFT_T_S))
         return float(th * np.dot(t_s, drift) / np.dot(t_s, t_s))

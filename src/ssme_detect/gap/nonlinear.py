@@ -10,9 +10,9 @@ with one parameter and a reference ``ref`` computed once over every run's simula
   Hammerstein model's input map, to third order);
 - ``output-quadratic`` :math:`c`: :math:`x' = x + c\,(x - \bar x)^2` (an even, one-sided
   curvature of the sensor's or the process's map);
-- ``saturation-low`` :math:`s`: :math:`x' = \max(x, x_{\min} + s)` (a floor :math:`s` above
-  the simulated minimum);
-- ``saturation-two-sided`` :math:`s`: :math:`x' = \min(\max(x, x_{\min} + s), x_{\max} - s)`;
+- the ``saturation``'s floor and two-sided shapes :math:`s`: :math:`x' = \max(x, x_{\min} + s)`
+  (a floor :math:`s` above the simulated minimum) and
+  :math:`x' = \min(\max(x, x_{\min} + s), x_{\max} - s)`;
 - ``level-lag`` :math:`\tau_{\max}`: a first-order lag whose time constant grows with its
   own level, :math:`\tau_k = \tau_{\max} (x'_{k-1} - x_{\min})/(x_{\max} - x_{\min})`,
   :math:`x'_k = x'_{k-1} + (1 - e^{-\Delta t/\tau_k})(x_k - x'_{k-1})` (a tank or a line
@@ -85,17 +85,19 @@ def level_lag(
 
 
 def clip_levels(
-    name: str, theta: float, ref: float | tuple[float, float]
+    name: str, theta: float, ref: float | tuple[float, float], reference: str | None = None
 ) -> tuple[float, float] | None:
     """Where a fitted saturation clips, ``(low, high)`` in channel units (``-inf`` or
-    ``inf`` for an open side), rather than its margin; None for other effects."""
+    ``inf`` for an open side), rather than its margin; None for other effects. The shape
+    is the candidate's ``reference``: ``"max"`` the top, ``"min"`` the bottom, ``"range"``
+    both ends."""
+    if name != "saturation":
+        return None
     s = max(float(theta), 0.0)
-    if name == "saturation":
-        return (-math.inf, _centre(ref) - s)
-    if name == "saturation-low":
+    if reference == "min":
         return (_centre(ref) + s, math.inf)
-    if name == "saturation-two-sided":
+    if reference == "range":
         lo, hi = _range(ref)
         s = min(s, 0.5 * (hi - lo))
         return (lo + s, hi - s)
-    return None
+    return (-math.inf, _centre(ref) - s)

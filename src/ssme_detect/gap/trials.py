@@ -64,6 +64,7 @@ from ssme_detect.gap.hidden import HiddenEffect, equivalent, hidden_outputs
 __all__ = [
     "DETECTABLE_SNR",
     "LIMITS",
+    "SATURATION_SHAPES",
     "SNR_RANGE",
     "SSME_EFFECTS",
     "TRIAL_EFFECTS",
@@ -88,7 +89,7 @@ LIMITS: dict[str, tuple[float, float]] = {
     "sensor-drift": (0.0, math.inf),
     "sensor-gain": (0.0, 0.05),  # a 5 % span error at most
     "noise": (0.0, math.inf),
-    "saturation": (1e-3, 2.0),  # margin below the runs' maximum, in channel std
+    "saturation": (1e-3, 2.0),  # margin inside the runs' extreme(s), in channel std
     "actuator-lag": (1e-3, 1.5),  # s
     "actuator-rate-limit": (2.0, 500.0),  # deg/s (SNR falls as the rate rises)
     "actuator-backlash": (1e-3, 2.0),  # deg
@@ -96,8 +97,6 @@ LIMITS: dict[str, tuple[float, float]] = {
     "valve-characteristic": (1e-4, 0.3),  # exponent change
     "turbine-efficiency": (1e-4, 0.1),  # efficiency loss
     "inlet-pressure": (0.05, 20.0),  # psia
-    "saturation-low": (1e-3, 2.0),  # height above the runs' minimum, in channel std
-    "saturation-two-sided": (1e-3, 2.0),  # margin inside both extremes, in channel std
     "output-cubic": (1e-3, 2.0),  # k of the sinh / asinh map
     "output-quadratic": (1e-3, 2.0),  # k of the exponential map
     "input-cubic": (1e-3, 3.0),  # k of the command's sinh / asinh map
@@ -110,8 +109,9 @@ SSME_EFFECTS = (
     "valve-characteristic", "turbine-efficiency", "inlet-pressure", "saturation",
 )  # fmt: skip
 #: Effects the engine can hide (``stiffness`` needs a state-space simulator: not drawn).
-TRIAL_EFFECTS = (*SSME_EFFECTS, "saturation-low", "saturation-two-sided", "output-cubic",
-                 "output-quadratic", "input-cubic", "level-lag")  # fmt: skip
+TRIAL_EFFECTS = (*SSME_EFFECTS, "output-cubic", "output-quadratic", "input-cubic", "level-lag")
+#: The shapes a hidden saturation takes in the full check (one of them, uniformly).
+SATURATION_SHAPES = ("top", "bottom", "both")
 _SIGNED = {"sensor-bias", "sensor-drift", "sensor-gain", "valve-characteristic", "inlet-pressure",
            "output-cubic", "output-quadratic", "input-cubic"}  # fmt: skip
 _LINEAR = {"sensor-bias", "sensor-drift", "sensor-gain"}
@@ -204,6 +204,7 @@ def _calibrate(
     y0: np.ndarray,
     sigma: np.ndarray,
     commands: np.ndarray,
+    shape: str = "top",
 ) -> tuple[HiddenEffect, float]:
     """The hidden effect whose SNR is ``target`` (or the nearest its limits allow); a
     hidden full scale is set below the runs' simulated maximum of the channel."""
@@ -222,7 +223,7 @@ def _calibrate(
     scale = float(np.std(yj))
     top, bottom = float(np.max(yj)), float(np.min(yj))
     levels = {
-        "saturation-two-sided": (bottom, top),
+        "saturation": (bottom, top),
         "output-cubic": (float(np.mean(yj)), scale),
         "output-quadratic": (float(np.mean(yj)), scale),
         "level-lag": (bottom, top),
@@ -236,11 +237,8 @@ def _calibrate(
 
     def hidden(m: float) -> HiddenEffect:
         if name == "saturation":
-            return HiddenEffect(name, channel, top - m * scale)
-        if name == "saturation-low":
-            return HiddenEffect(name, channel, bottom + m * scale)
-        if name == "saturation-two-sided":
-            return HiddenEffect(name, channel, m * scale, levels)
+            level = {"top": top - m * scale, "bottom": bottom + m * scale}.get(shape, m * scale)
+            return HiddenEffect(name, channel, level, levels, shape)
         return HiddenEffect(name, channel, sign * m, levels)
 
     def snr(m: float) -> float:
@@ -307,7 +305,10 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
             u, OUTPUTS, s.dt, h, list(sigma), np.random.default_rng([seed, index, 2])
         )
 
-    truth, snr = _calibrate(name, channel, sign, target, make, y0, sigma, u)
+    shape = "top"  # a saturation's; drawn apart, so the other draws are 0.3's
+    if name == "saturation" and s.effects == "all":
+        shape = str(np.random.default_rng([seed, index, 3]).choice(SATURATION_SHAPES))
+    truth, snr = _calibrate(name, channel, sign, target, make, y0, sigma, u, shape)
     y = make(truth) + sigma * noise_rng.standard_normal(y0.shape)
     t = np.arange(u.shape[1]) * s.dt
     real = RealRuns(tuple(f"run{i}" for i in range(s.n_runs)), t, u, y, INPUTS, OUTPUTS)
@@ -319,13 +320,14 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
         heldout_every=s.heldout_every,
         pairs=False,
         n_grid=s.n_grid,
-        exclude=[e for e in EFFECTS if e not in library],
+        exclude=[e for e in EFFECTS if e not in library]
+        + (["saturation:bottom", "saturation:both"] if s.effects == "ssme" else []),
     )
     att = res.attribution
     j = OUTPUTS.index(truth.channel) if truth.channel in OUTPUTS else 0
     if truth.effect == "valve-characteristic":
         ref = sim.design_inputs[truth.channel]
-    elif truth.effect == "saturation-low":  # the simulated minimum over the runs
+    elif truth.effect == "saturation" and truth.shape == "bottom":  # the simulated minimum
         ref = float(np.min(y0[..., j]))
     else:  # saturation's: the simulated maximum over the runs
         ref = float(np.max(y0[..., j]))
