@@ -44,6 +44,7 @@ def test_library_has_the_named_effects() -> None:
     x = np.r_[np.zeros(10), np.ones(30)]
     every = [v for e in EFFECTS.values() for v in shapes(e)]
     assert {v.shape for v in shapes(EFFECTS["saturation"])} == {"top", "bottom", "both"}
+    assert {v.shape for v in shapes(EFFECTS["valve-characteristic"])} == {"linear", "cubic"}
     for e in every:  # the null value leaves a signal unchanged, in every shape
         if e.apply is not None:
             ref = {"max": x.max(), "mean": x.mean(), "min": x.min(),

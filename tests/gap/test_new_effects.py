@@ -119,7 +119,7 @@ def test_stiffness_is_untested_without_a_state_space_form(model: PlantModel) -> 
     ("name", "make"),
     [
         # a sensor whose span grows at the ends: m + s sinh(k z)/k, z = (y - m)/s
-        ("output-cubic", lambda y, m, s: m + s * np.sinh(1.2 * (y - m) / s) / 1.2),
+        ("output-nonlinearity", lambda y, m, s: m + s * np.sinh(1.2 * (y - m) / s) / 1.2),
         # a soft floor two SD below the mean (knee a fifth of the noise)
         ("saturation",
          lambda y, m, s: (m - 2 * s) + KNEE * np.logaddexp(0.0, (y - m + 2 * s) / KNEE)),

@@ -54,21 +54,22 @@ def test_the_nominal_fine_run_is_the_simulator(data) -> None:  # type: ignore[no
         (HiddenEffect("actuator-deadband", "fpov_cmd_deg", 0.5), None),
         (HiddenEffect("valve-characteristic", "opov_cmd_deg", 0.05), None),
         (HiddenEffect("inlet-pressure", "engine", 10.0), None),
-        (HiddenEffect("output-cubic", "pc_psia", 0.5, (2500.0, 300.0)), "pc_psia"),
-        (HiddenEffect("output-quadratic", "mr", -0.5, (6.0, 0.2)), "mr"),
+        (HiddenEffect("output-nonlinearity", "pc_psia", 0.5, (2500.0, 300.0), "cubic"),
+         "pc_psia"),
+        (HiddenEffect("output-nonlinearity", "mr", -0.5, (6.0, 0.2), "quadratic"), "mr"),
         (HiddenEffect("saturation", "s_hpot_rpm", 300.0, (24000.0, 28000.0), "both"),
          "s_hpot_rpm"),
         (HiddenEffect("saturation", "mr", 5.9, shape="bottom"), "mr"),
         (HiddenEffect("level-lag", "pc_psia", 0.3, (2000.0, 3000.0)), "pc_psia"),
-        (HiddenEffect("input-cubic", "opov_cmd_deg", 1.0, (70.0, 10.0)), None),
+        (HiddenEffect("valve-characteristic", "opov_cmd_deg", 1.0, (70.0, 10.0), "cubic"), None),
     ],
 )  # fmt: skip
 def test_hidden_effects_act_where_they_should(data, h: HiddenEffect, only: str | None) -> None:  # type: ignore[no-untyped-def]
     u, _ = data
-    if h.effect == "input-cubic":  # about the runs' own commands (the trials: the design)
-        q = INPUTS.index(h.channel)
-        h = HiddenEffect(h.effect, h.channel, h.theta, (float(u[..., q].mean()),
-                                                          float(np.ptp(u[..., q]))))  # fmt: skip
+    if h.shape == "cubic" and h.effect == "valve-characteristic":  # about the runs' own
+        q = INPUTS.index(h.channel)  # commands (the trials: about the design position)
+        levels = (float(u[..., q].mean()), float(np.ptp(u[..., q])))
+        h = HiddenEffect(h.effect, h.channel, h.theta, levels, "cubic")
     y0 = hidden_outputs(u, OUTPUTS, DT, None, list(SIGMA))
     y = hidden_outputs(u, OUTPUTS, DT, h, list(SIGMA))
     snr = np.sqrt(np.mean(((y - y0) / SIGMA) ** 2, axis=(0, 1)))
@@ -100,15 +101,17 @@ def test_calibration_reaches_the_drawn_snr(data) -> None:  # type: ignore[no-unt
 
     cases = [("sensor-lag", "pc_psia"), ("sensor-bias", "mr"),
              ("actuator-rate-limit", "opov_cmd_deg"), ("saturation", "pc_psia"),
-             ("output-cubic", "pc_psia"), ("output-quadratic", "s_hpot_rpm"),
-             ("input-cubic", "fpov_cmd_deg"), ("level-lag", "mr")]  # fmt: skip
+             ("output-nonlinearity", "pc_psia"), ("level-lag", "mr")]  # fmt: skip
     for name, ch in cases:
         h, snr = _calibrate(name, ch, 1.0, 2.0, make, y0, SIGMA, u)
         assert snr == pytest.approx(2.0, rel=1e-3)
         assert _snr(make(h), y0, SIGMA) == pytest.approx(snr, rel=1e-9)
-    for shape in ("bottom", "both"):  # a saturation's other shapes
-        h, snr = _calibrate("saturation", "mr", 1.0, 2.0, make, y0, SIGMA, u, shape)
+    for name, ch, shape in (("saturation", "mr", "bottom"), ("saturation", "mr", "both"),
+                            ("output-nonlinearity", "s_hpot_rpm", "quadratic"),
+                            ("valve-characteristic", "fpov_cmd_deg", "cubic")):  # fmt: skip
+        h, snr = _calibrate(name, ch, 1.0, 2.0, make, y0, SIGMA, u, shape)
         assert h.shape == shape
+        assert snr == pytest.approx(2.0, rel=1e-3)
         assert snr == pytest.approx(2.0, rel=1e-3)
         assert _snr(make(h), y0, SIGMA) == pytest.approx(snr, rel=1e-9)
     # a target beyond the physical limit keeps the SNR the limit gives
@@ -128,21 +131,21 @@ def test_equivalents() -> None:
         HiddenEffect("stiction", "mr", 1.0)
 
 
-@pytest.mark.parametrize(
-    ("name", "k"), [("output-cubic", 0.05), ("output-cubic", -0.05), ("output-quadratic", 0.05)]
-)
-def test_a_small_hidden_map_is_its_candidate_at_the_equivalent(name: str, k: float) -> None:
+@pytest.mark.parametrize(("shape", "k"), [("cubic", 0.05), ("cubic", -0.05), ("quadratic", 0.05)])
+def test_a_small_hidden_map_is_its_candidate_at_the_equivalent(shape: str, k: float) -> None:
     # the sinh / asinh / exponential maps against the candidate's polynomial at the
     # first-order equivalent: the difference is of the next order, k^3 z^5 (k^2 z^3)
-    from ssme_detect.gap.effects import EFFECTS
+    from ssme_detect.gap.effects import SHAPES
     from ssme_detect.gap.hidden import _sensor
 
     m, sd = 100.0, 5.0
     y = m + sd * np.linspace(-2.0, 2.0, 201)
-    h = HiddenEffect(name, "pc_psia", k, (m, sd))
+    h = HiddenEffect("output-nonlinearity", "pc_psia", k, (m, sd), shape)
     made = _sensor(y, h, 0.01, 1.0)
     c = equivalent(h, np.zeros(1), 0.0)
-    fitted = EFFECTS[name].apply(y, c, 0.01, m)
+    (cand,) = [v for v in SHAPES["output-nonlinearity"] if v.shape == shape]
+    assert cand.apply is not None
+    fitted = cand.apply(y, c, 0.01, m)
     change = np.max(np.abs(made - y))
     assert np.max(np.abs(made - fitted)) < 0.05 * change
 

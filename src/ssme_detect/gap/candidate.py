@@ -58,25 +58,29 @@ def candidates(
     """Every candidate that can be tested, and those that cannot (with the reason);
     ``feedback``: the simulator runs feedback effects (it gives its state-space form).
     ``exclude`` names effects, or one shape of one as ``"NAME:SHAPE"``
-    (``"saturation:both"``)."""
+    (``"saturation:both"``, ``"valve-characteristic:cubic"``)."""
     for name in exclude:
         base, _, shape = name.partition(":")
         if base not in EFFECTS or (shape and shape not in {v.shape for v in shapes(EFFECTS[base])}):
+            known = [f"{e.name}:{v.shape}" for e in EFFECTS.values() for v in shapes(e) if v.shape]
             raise ConfigError(
-                f"exclude must name effects among {sorted(EFFECTS)} (or NAME:SHAPE of a "
-                f"saturation: top, bottom, both); got {describe(name)}"
+                f"exclude must name effects among {sorted(EFFECTS)}, or one shape of one "
+                f"among {known}; got {describe(name)}"
             )
+
+    def kept(e: Effect) -> list[Effect]:
+        return [v for v in shapes(e) if f"{v.name}:{v.shape}" not in exclude]
+
     todo: list[Candidate] = []
     untested: list[dict[str, str]] = []
     for e in EFFECTS.values():
         if e.name in exclude:
             continue
         if e.acts_on == "output":
-            kept = [v for v in shapes(e) if f"{v.name}:{v.shape}" not in exclude]
-            todo += [Candidate(v, ch, j) for j, ch in enumerate(outputs) for v in kept]
+            todo += [Candidate(v, ch, j) for j, ch in enumerate(outputs) for v in kept(e)]
         elif e.acts_on == "input":
             if resimulate:
-                todo += [Candidate(e, ch, j) for j, ch in enumerate(inputs)]
+                todo += [Candidate(v, ch, j) for j, ch in enumerate(inputs) for v in kept(e)]
             else:
                 untested.append(
                     {"effect": e.name, "why": "acts on the inputs: needs a model to re-run"}

@@ -50,10 +50,11 @@ its family:
 - ``saturation`` in two more shapes (:data:`SHAPES`): a floor :math:`s` above the
   simulated minimum, and clips :math:`s` inside both simulated extremes; a channel's
   best-fitting shape stands for the saturation, and ``clip_levels`` says where it clips;
-- ``output-cubic`` :math:`c` and ``output-quadratic`` :math:`c`: a static output
-  nonlinearity (Wiener), :math:`y' = y + c (y - \bar y)^3` or :math:`+ c (y - \bar y)^2`;
-- ``input-cubic`` :math:`c`: a static input nonlinearity (Hammerstein),
-  :math:`u' = u + c (u - \bar u)^3`;
+- ``output-nonlinearity`` :math:`c`: a static output map (Wiener), in two shapes,
+  :math:`y' = y + c (y - \bar y)^3` (odd) or :math:`+ c (y - \bar y)^2` (even);
+- ``valve-characteristic`` in a second shape, :math:`u' = u + c (u - u_d)^3`: a static input
+  map (Hammerstein) of third order beside the slope change (an input's characteristic,
+  a valve's flow curve or any actuator's, is one effect whatever its order);
 - ``level-lag`` :math:`\tau_{\max}` [s]: a lag whose time constant grows from 0 at the
   simulated minimum to :math:`\tau_{\max}` at the maximum;
 - ``stiffness`` :math:`c`: an amplitude-dependent stiffness, the cubic force
@@ -312,19 +313,16 @@ EFFECTS: dict[str, Effect] = {
         Effect("actuator-rate-limit", "actuator", "input", "rate", "input units/s", math.inf,
                lambda s, dt: (0.05 * s, 20 * s), _rate, None, True),
         Effect("valve-characteristic", "process", "input", "slope change", "-", 0.0,
-               lambda s, dt: (-0.3, 0.3), _char, "mean"),
+               lambda s, dt: (-0.3, 0.3), _char, "mean", shape="linear"),
         Effect("turbine-efficiency", "process", "engine", "loss", "fraction", 0.0,
                lambda s, dt: (0.0, 0.1), None),
         Effect("inlet-pressure", "process", "engine", "offset", "psia", 0.0,
                lambda s, dt: (-20.0, 20.0), None),
         Effect("saturation", "process", "output", "margin", "channel units", 0.0,
                lambda s, dt: (0.0, 3 * s), _sat, "max", shape="top"),
-        Effect("output-cubic", "process", "output", "cubic coefficient", "1/channel units^2",
-               0.0, lambda s, dt: (-0.5 / s**2, 0.5 / s**2), nl.cubic, "mean"),
-        Effect("output-quadratic", "process", "output", "quadratic coefficient",
-               "1/channel units", 0.0, lambda s, dt: (-0.5 / s, 0.5 / s), nl.quadratic, "mean"),
-        Effect("input-cubic", "process", "input", "cubic coefficient", "1/input units^2", 0.0,
-               lambda s, dt: (-2.0 / s**2, 2.0 / s**2), nl.cubic, "mean"),
+        Effect("output-nonlinearity", "process", "output", "cubic coefficient",
+               "1/channel units^2", 0.0, lambda s, dt: (-0.5 / s**2, 0.5 / s**2), nl.cubic,
+               "mean", shape="cubic"),
         Effect("level-lag", "process", "output", "tau at the top", "s", 0.0,
                lambda s, dt: (0.0, 50 * dt), nl.level_lag, "range"),
         Effect("stiffness", "process", "feedback", "cubic force", "input units/output units^3",
@@ -335,9 +333,23 @@ EFFECTS: dict[str, Effect] = {
 
 #: Effects fitted in several shapes, each a variant of one name: the best-fitting shape of a
 #: channel stands for the effect (a clip at the top, the bottom or both ends is one
-#: saturation, told apart by where it clips; a near-duplicate name would stand in for the
-#: other whenever only one end is reached).
+#: saturation, told apart by where it clips; a static map of an input or an output is one
+#: effect whatever its order). Separate names would stand in for each other wherever the
+#: data do not tell the shapes apart (only one end reached; inputs on one side of the
+#: design position; levels of a two-level profile, where a square is nearly a constant).
 SHAPES: dict[str, tuple[Effect, ...]] = {
+    "valve-characteristic": (
+        EFFECTS["valve-characteristic"],
+        Effect("valve-characteristic", "process", "input", "cubic coefficient",
+               "1/input units^2", 0.0, lambda s, dt: (-2.0 / s**2, 2.0 / s**2), nl.cubic, "mean",
+               shape="cubic"),
+    ),
+    "output-nonlinearity": (
+        EFFECTS["output-nonlinearity"],
+        Effect("output-nonlinearity", "process", "output", "quadratic coefficient",
+               "1/channel units", 0.0, lambda s, dt: (-0.5 / s, 0.5 / s), nl.quadratic, "mean",
+               shape="quadratic"),
+    ),
     "saturation": (
         EFFECTS["saturation"],
         Effect("saturation", "process", "output", "margin", "channel units", 0.0,

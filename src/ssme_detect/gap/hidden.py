@@ -53,14 +53,14 @@ diagnosed as)
                             knee :math:`w` half the noise; the candidate clips hard
 ``saturation`` (both)       soft full scales :math:`s` inside both simulated extremes;
                             the candidate clips hard
-``output-cubic``            a sensor map :math:`m + \sigma \sinh(k z)/k` (:math:`k > 0`)
+``output-nonlinearity``     (cubic) a sensor map :math:`m + \sigma \sinh(k z)/k` (:math:`k > 0`)
                             or :math:`m + \sigma \operatorname{asinh}(|k| z)/|k|`
                             (:math:`k < 0`), :math:`z = (y - m)/\sigma`, about the
                             channel's mean :math:`m` and SD :math:`\sigma`; the
                             candidate is its cubic term
-``output-quadratic``        a sensor map :math:`y + \sigma (e^{k z} - 1 - k z)/k`; the
+``output-nonlinearity``     (quadratic) a sensor map :math:`y + \sigma (e^{k z} - 1 - k z)/k`; the
                             candidate is its quadratic term
-``input-cubic``             the valve command through :math:`m + r \sinh(k (u - m)/r)/k`
+``valve-characteristic``    (cubic) the valve command through :math:`m + r \sinh(k (u - m)/r)/k`
                             (or asinh) about the valve's design position :math:`m`
                             (:math:`r` the commands' range) on the 4x grid, before
                             the servo; the candidate is its cubic term on the samples
@@ -117,7 +117,8 @@ class HiddenEffect:
     channel: str
     theta: float
     levels: tuple[float, float] = (0.0, 0.0)
-    shape: str = "top"  # of a saturation: "top", "bottom" or "both"
+    shape: str = ""  # of a saturation ("top", "bottom", "both"), a valve characteristic
+    # ("linear", "cubic") or an output nonlinearity ("cubic", "quadratic"); "" the first
 
     def __post_init__(self) -> None:
         if self.effect not in EFFECTS:
@@ -154,7 +155,7 @@ def _engine_and_faults(h: HiddenEffect | None) -> tuple[object | None, tuple[str
         "actuator-backlash": "PLAY",
         "valve-characteristic": "K_X",
     }
-    if h.effect in slots:
+    if h.effect in slots and not (h.effect == "valve-characteristic" and h.shape == "cubic"):
         slot = getattr(L, f"C_{_valve(h.channel)}_{slots[h.effect]}")
         value = 1.0 + h.theta if h.effect == "valve-characteristic" else h.theta
         return default_engine().off_design({slot: value}), ()
@@ -211,7 +212,7 @@ def _fine_run(
         j = 0 if _valve(h.channel) == "OPOV" else 1
         for i in range(r):
             uf[i, :, j] = _stick_slip(uf[i, :, j], h.theta, dtf)
-    if h is not None and h.effect == "input-cubic":
+    if h is not None and h.effect == "valve-characteristic" and h.shape == "cubic":
         j = 0 if _valve(h.channel) == "OPOV" else 1
         centre, span = h.levels
         uf[..., j] = centre + span * _odd_map((uf[..., j] - centre) / span, h.theta)
@@ -279,9 +280,9 @@ def _sensor(y: np.ndarray, h: HiddenEffect, dtf: float, sigma: float) -> np.ndar
             low = y + w * np.logaddexp(0.0, (a + th - y) / w)
             return low - w * np.logaddexp(0.0, (low - (b - th)) / w)
         return y - w * np.logaddexp(0.0, (y - th) / w)
-    if h.effect == "output-cubic":
+    if h.effect == "output-nonlinearity" and h.shape != "quadratic":
         return a + b * _odd_map((y - a) / b, th)
-    if h.effect == "output-quadratic":
+    if h.effect == "output-nonlinearity":
         z = (y - a) / b
         return y + b * (np.expm1(th * z) - th * z) / th if th != 0 else y.copy()
     if h.effect == "level-lag":
@@ -342,11 +343,12 @@ def equivalent(h: HiddenEffect, t_s: np.ndarray, ref: float) -> float:
     """
     th = h.theta
     _a, b = h.levels
-    if h.effect == "output-cubic":  # sinh(kz)/k = z + k^2 z^3/6 + ..., asinh: z - k^2 z^3/6
+    cubic = (h.effect == "output-nonlinearity" and h.shape != "quadratic") or (
+        h.effect == "valve-characteristic" and h.shape == "cubic"
+    )
+    if cubic:  # sinh(kz)/k = z + k^2 z^3/6 + ..., asinh: z - k^2 z^3/6
         return float(math.copysign(th * th / (6.0 * b * b), th))
-    if h.effect == "input-cubic":
-        return float(math.copysign(th * th / (6.0 * b * b), th))
-    if h.effect == "output-quadratic":  # (e^{kz} - 1 - kz)/k = k z^2/2 + ...
+    if h.effect == "output-nonlinearity":  # quadratic: (e^{kz} - 1 - kz)/k = k z^2/2 + ...
         return float(th / (2.0 * b))
     if h.effect == "saturation" and h.shape == "bottom":
         return float(th - ref)  # the floor's height above the simulated minimum

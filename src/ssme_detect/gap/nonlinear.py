@@ -5,11 +5,12 @@ Each acts on one channel :math:`x` (a simulated output, or an input before the s
 with one parameter and a reference ``ref`` computed once over every run's simulator side
 (:func:`~ssme_detect.gap.candidate.with_reference`):
 
-- ``output-cubic`` / ``input-cubic`` :math:`c`: :math:`x' = x + c\,(x - \bar x)^3` (a
-  static odd nonlinearity about the mean: a Wiener model's output map, or a
-  Hammerstein model's input map, to third order);
-- ``output-quadratic`` :math:`c`: :math:`x' = x + c\,(x - \bar x)^2` (an even, one-sided
-  curvature of the sensor's or the process's map);
+- the cubic shapes of ``output-nonlinearity`` and ``valve-characteristic`` :math:`c`:
+  :math:`x' = x + c\,(x - \bar x)^3` (a static odd nonlinearity about the mean, or the
+  design input: a Wiener model's output map, or a Hammerstein model's input map, to
+  third order);
+- the quadratic shape of ``output-nonlinearity`` :math:`c`: :math:`x' = x + c\,(x - \bar x)^2`
+  (an even, one-sided curvature of the sensor's or the process's map);
 - the ``saturation``'s floor and two-sided shapes :math:`s`: :math:`x' = \max(x, x_{\min} + s)`
   (a floor :math:`s` above the simulated minimum) and
   :math:`x' = \min(\max(x, x_{\min} + s), x_{\max} - s)`;

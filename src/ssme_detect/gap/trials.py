@@ -64,10 +64,10 @@ from ssme_detect.gap.hidden import HiddenEffect, equivalent, hidden_outputs
 __all__ = [
     "DETECTABLE_SNR",
     "LIMITS",
-    "SATURATION_SHAPES",
     "SNR_RANGE",
     "SSME_EFFECTS",
     "TRIAL_EFFECTS",
+    "TRIAL_SHAPES",
     "TrialSettings",
     "draw_effect",
     "gap_trials",
@@ -97,9 +97,8 @@ LIMITS: dict[str, tuple[float, float]] = {
     "valve-characteristic": (1e-4, 0.3),  # exponent change
     "turbine-efficiency": (1e-4, 0.1),  # efficiency loss
     "inlet-pressure": (0.05, 20.0),  # psia
-    "output-cubic": (1e-3, 2.0),  # k of the sinh / asinh map
-    "output-quadratic": (1e-3, 2.0),  # k of the exponential map
-    "input-cubic": (1e-3, 3.0),  # k of the command's sinh / asinh map
+    "output-nonlinearity": (1e-3, 2.0),  # k of the sinh / asinh or exponential map
+    "valve-characteristic:cubic": (1e-3, 3.0),  # k of the command's sinh / asinh map
     "level-lag": (1e-3, 1.5),  # s, at the top
 }
 #: The 14 effects of the SSME study (0.3's blind check: ``TrialSettings(effects="ssme")``).
@@ -109,11 +108,16 @@ SSME_EFFECTS = (
     "valve-characteristic", "turbine-efficiency", "inlet-pressure", "saturation",
 )  # fmt: skip
 #: Effects the engine can hide (``stiffness`` needs a state-space simulator: not drawn).
-TRIAL_EFFECTS = (*SSME_EFFECTS, "output-cubic", "output-quadratic", "input-cubic", "level-lag")
-#: The shapes a hidden saturation takes in the full check (one of them, uniformly).
-SATURATION_SHAPES = ("top", "bottom", "both")
+TRIAL_EFFECTS = (*SSME_EFFECTS, "output-nonlinearity", "level-lag")
+#: The shapes a hidden effect takes in the full check (one of them, uniformly; the first is
+#: 0.3's where it had the effect).
+TRIAL_SHAPES: dict[str, tuple[str, ...]] = {
+    "saturation": ("top", "bottom", "both"),
+    "valve-characteristic": ("linear", "cubic"),
+    "output-nonlinearity": ("cubic", "quadratic"),
+}
 _SIGNED = {"sensor-bias", "sensor-drift", "sensor-gain", "valve-characteristic", "inlet-pressure",
-           "output-cubic", "output-quadratic", "input-cubic"}  # fmt: skip
+           "output-nonlinearity"}  # fmt: skip
 _LINEAR = {"sensor-bias", "sensor-drift", "sensor-gain"}
 
 
@@ -204,7 +208,7 @@ def _calibrate(
     y0: np.ndarray,
     sigma: np.ndarray,
     commands: np.ndarray,
-    shape: str = "top",
+    shape: str = "",
 ) -> tuple[HiddenEffect, float]:
     """The hidden effect whose SNR is ``target`` (or the nearest its limits allow); a
     hidden full scale is set below the runs' simulated maximum of the channel."""
@@ -217,18 +221,18 @@ def _calibrate(
         hi = LIMITS[name][1]
         mag = min(mag, hi)
         return HiddenEffect(name, channel, sign * mag), mag * unit
-    lo, hi = LIMITS[name]
+    shape = shape or TRIAL_SHAPES.get(name, ("",))[0]  # 0.3's shape unless told
+    lo, hi = LIMITS.get(f"{name}:{shape}", LIMITS[name])
     j = OUTPUTS.index(channel) if channel in OUTPUTS else 0
     yj = y0[..., j]
     scale = float(np.std(yj))
     top, bottom = float(np.max(yj)), float(np.min(yj))
     levels = {
         "saturation": (bottom, top),
-        "output-cubic": (float(np.mean(yj)), scale),
-        "output-quadratic": (float(np.mean(yj)), scale),
+        "output-nonlinearity": (float(np.mean(yj)), scale),
         "level-lag": (bottom, top),
     }.get(name, (0.0, 0.0))
-    if name == "input-cubic":
+    if name == "valve-characteristic" and shape == "cubic":
         q = INPUTS.index(channel)
         from ssme_detect.gap.simulators import EngineSimulator
 
@@ -239,7 +243,7 @@ def _calibrate(
         if name == "saturation":
             level = {"top": top - m * scale, "bottom": bottom + m * scale}.get(shape, m * scale)
             return HiddenEffect(name, channel, level, levels, shape)
-        return HiddenEffect(name, channel, sign * m, levels)
+        return HiddenEffect(name, channel, sign * m, levels, shape)
 
     def snr(m: float) -> float:
         return _snr(make(hidden(m)), y0, sigma)
@@ -305,9 +309,12 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
             u, OUTPUTS, s.dt, h, list(sigma), np.random.default_rng([seed, index, 2])
         )
 
-    shape = "top"  # a saturation's; drawn apart, so the other draws are 0.3's
-    if name == "saturation" and s.effects == "all":
-        shape = str(np.random.default_rng([seed, index, 3]).choice(SATURATION_SHAPES))
+    # the hidden shape, drawn apart so that the other draws are 0.3's; 0.3's shape alone
+    # in the study's own check
+    shapes = TRIAL_SHAPES.get(name, ("",))
+    shape = shapes[0]
+    if s.effects == "all" and len(shapes) > 1:
+        shape = str(np.random.default_rng([seed, index, 3]).choice(shapes))
     truth, snr = _calibrate(name, channel, sign, target, make, y0, sigma, u, shape)
     y = make(truth) + sigma * noise_rng.standard_normal(y0.shape)
     t = np.arange(u.shape[1]) * s.dt
@@ -321,11 +328,15 @@ def _run_trial(index: int, seed: int, s: TrialSettings) -> dict[str, Any]:
         pairs=False,
         n_grid=s.n_grid,
         exclude=[e for e in EFFECTS if e not in library]
-        + (["saturation:bottom", "saturation:both"] if s.effects == "ssme" else []),
+        + (
+            ["saturation:bottom", "saturation:both", "valve-characteristic:cubic"]
+            if s.effects == "ssme"
+            else []
+        ),
     )
     att = res.attribution
     j = OUTPUTS.index(truth.channel) if truth.channel in OUTPUTS else 0
-    if truth.effect == "valve-characteristic":
+    if truth.effect == "valve-characteristic" and truth.shape != "cubic":
         ref = sim.design_inputs[truth.channel]
     elif truth.effect == "saturation" and truth.shape == "bottom":  # the simulated minimum
         ref = float(np.min(y0[..., j]))
