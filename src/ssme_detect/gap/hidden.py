@@ -103,6 +103,8 @@ FUEL_INLET_SHARE = 0.5
 PREROLL_S = 2.0
 #: The Student-t degrees of freedom of the hidden extra noise.
 NOISE_DOF = 5
+#: A valve's travel [deg]: a hidden input map holds its command within the stops.
+VALVE_TRAVEL_DEG = 90.0
 
 
 @dataclass(frozen=True)
@@ -215,7 +217,8 @@ def _fine_run(
     if h is not None and h.effect == "valve-characteristic" and h.shape == "cubic":
         j = 0 if _valve(h.channel) == "OPOV" else 1
         centre, span = h.levels
-        uf[..., j] = centre + span * _odd_map((uf[..., j] - centre) / span, h.theta)
+        mapped = centre + span * _odd_map((uf[..., j] - centre) / span, h.theta)
+        uf[..., j] = np.clip(mapped, 0.0, VALVE_TRAVEL_DEG)  # against the valve's stops
     from dataclasses import replace
 
     from ssme_detect.engine.faults import parse_faults
