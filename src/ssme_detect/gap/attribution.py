@@ -80,6 +80,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ssme_detect.core.errors import SSMEDetectError
 from ssme_detect.gap.candidate import (
     Candidate,
     Simulator,
@@ -199,6 +200,7 @@ def attribute(
     groups: dict[tuple[str, str], list[Candidate]] = {}
     for c in cands:
         groups.setdefault((c.effect.name, c.channel), []).append(c)
+    refused: list[dict[str, str]] = []
     for group in track(list(groups.values()), "which effect: fitting the candidates"):
         c = group[0]
         if c.effect.name == "noise":
@@ -221,7 +223,12 @@ def attribute(
         c, theta, pred = _best_shape(group, (real, u, y_sim), dt, weights, simulate, n_grid)
         rss1, n1 = channel_rss(real, pred)
         ev = bic0 - bic(rss1, n1, 1)
-        h_pred = predict(c, theta, h_u, h_sim, dt, simulate)
+        try:
+            h_pred = predict(c, theta, h_u, h_sim, dt, simulate)
+        except SSMEDetectError as exc:  # the held-out inputs, so modified, are refused
+            why = f"the simulator refused its held-out inputs: {exc}"
+            refused.append({"effect": c.effect.name, "channel": c.channel, "why": why})
+            continue
         after_all = channel_nrmse(h_real, h_pred)
         on = c.index if c.effect.acts_on == "output" else None
         ex1, left_z = excess.leftover(h_real, h_pred, on)
@@ -250,7 +257,7 @@ def attribute(
     c1, t1 = (None, 0.0) if best is None else thetas.get((best.effect, best.channel), (None, 0.0))
     fix: tuple[tuple[Candidate, float], ...] = () if c1 is None else ((c1, t1),)
     if verdict == "ambiguous":
-        return Attribution(fits, verdict, None, tied, list(untested), None, fix, scores, tie)
+        return Attribution(fits, verdict, None, tied, [*untested, *refused], None, fix, scores, tie)
     found = None
     if pairs and c1 is not None and best is not None and best.significant:
         found = fit_pair((c1, t1, best), cands, cal, held, dt, weights, bic0, simulate,
@@ -268,7 +275,9 @@ def attribute(
             held_gap, max_leftover, leftover_z, found[0]["structure_z"],
         )  # fmt: skip
         if not ok or best is None:
-            return Attribution(fits, verdict, None, tied, list(untested), pair, (), scores, tie)
-        return Attribution(fits, best.effect, best.channel, [], list(untested), pair, fix,
+            return Attribution(
+                fits, verdict, None, tied, [*untested, *refused], pair, (), scores, tie
+            )
+        return Attribution(fits, best.effect, best.channel, [], [*untested, *refused], pair, fix,
                            scores, tie)  # fmt: skip
-    return Attribution(fits, verdict, channel, [], list(untested), pair, fix, scores, tie)
+    return Attribution(fits, verdict, channel, [], [*untested, *refused], pair, fix, scores, tie)

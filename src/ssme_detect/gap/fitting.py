@@ -8,6 +8,7 @@ piecewise-constant misfit screened piece by piece, :mod:`~ssme_detect.gap.screen
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
@@ -15,6 +16,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from ssme_detect.core.errors import SSMEDetectError
 from ssme_detect.core.intake import hold_gaps
 from ssme_detect.gap.candidate import (
     Candidate,
@@ -45,10 +47,15 @@ def fit_theta(
     lo, hi = c.effect.bounds(effect_scale(c, u, y_sim), dt)
     n_grid = max(n_grid, c.effect.min_grid)
 
-    def run(theta: float) -> np.ndarray:
-        return predict(c, theta, u, y_sim, dt, simulate, fixed)
+    def run(theta: float) -> np.ndarray | None:
+        try:
+            return predict(c, theta, u, y_sim, dt, simulate, fixed)
+        except SSMEDetectError:  # the simulator refuses these inputs (a valve past its
+            return None  # stops): no fit there, the worst
 
-    def misfit(pred: np.ndarray) -> float:
+    def misfit(pred: np.ndarray | None) -> float:
+        if pred is None:
+            return math.inf
         rss, _ = channel_rss(real, pred)
         with np.errstate(over="ignore"):  # a candidate far off its data: +inf, the worst
             return float(np.sum(rss * weights))
@@ -60,7 +67,15 @@ def fit_theta(
     preds = [run(float(t)) for t in grid]
     costs = [misfit(p) for p in preds]
     k = int(np.argmin(costs))
-    if c.effect.pieces is not None and c.effect.acts_on == "input" and simulate is not None:
+    if not math.isfinite(costs[k]):
+        return float(c.effect.null)  # the simulator refused every grid point
+    ran = [p for p in preds if p is not None]
+    if (
+        c.effect.pieces is not None
+        and c.effect.acts_on == "input"
+        and simulate is not None
+        and len(ran) == len(preds)
+    ):
         # the misfit is piecewise constant: screen every piece, run the best few
         x = np.stack([hold_gaps(v) for v in with_input_effects(fixed, u, dt)[..., c.index]])
         found = c.effect.pieces(x, lo, hi)
@@ -72,7 +87,7 @@ def fit_theta(
                 [with_input_effects([(one, float(t))], x[..., None], dt)[..., 0] for t in grid]
             )
             best = screen_pieces(thetas, outs - x, real - base, weights, steps - x,
-                                 np.stack(preds) - base, dt, CONFIRM)  # fmt: skip
+                                 np.stack(ran) - base, dt, CONFIRM)  # fmt: skip
             tried = [(costs[k], float(grid[k])), *((cost(float(t)), float(t)) for t in best)]
             return min(tried)[1]
     a, b = grid[max(k - 1, 0)], grid[min(k + 1, n_grid - 1)]
@@ -117,11 +132,14 @@ def fit_pair(
         ):
             continue
         t2 = fit_theta(c2, real, u, y_sim, dt, weights, simulate, n_grid, [(c1, t1)])
-        rss, n = channel_rss(real, predict(c2, t2, u, y_sim, dt, simulate, [(c1, t1)]))
-        ev = bic0 - bic(rss, n, 2)
-        if ev - f1.evidence < threshold:
+        try:
+            rss, n = channel_rss(real, predict(c2, t2, u, y_sim, dt, simulate, [(c1, t1)]))
+            ev = bic0 - bic(rss, n, 2)
+            if ev - f1.evidence < threshold:
+                continue
+            h_pred = predict(c2, t2, h_u, h_sim, dt, simulate, [(c1, t1)])
+        except SSMEDetectError:  # the simulator refuses the pair's inputs: no pair there
             continue
-        h_pred = predict(c2, t2, h_u, h_sim, dt, simulate, [(c1, t1)])
         after = float(np.nanmean(channel_nrmse(h_real, h_pred)))
         if not (np.isfinite(after) and after > 0) or single / after < min_shrink:
             continue
