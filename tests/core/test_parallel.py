@@ -45,3 +45,32 @@ def test_the_workers_block_sigint_and_the_caller_gets_its_mask_back() -> None:
     assert all(pid != os.getpid() for pid, _ in out)  # they ran in other processes
     assert all(mask & SIGINT_BIT for _, mask in out)
     assert _blocked_mask(os.getpid()) == before
+
+
+_TRACKER_STDERR = """
+import os, sys
+from ssme_detect.core.parallel import parallel_map, quiet_resource_trackers
+quiet_resource_trackers({quiet})
+parallel_map(abs, [(-1,), (-2,)], n_jobs=2, label="t")
+from joblib.externals.loky.backend import resource_tracker as r
+print(os.readlink(f"/proc/{{r._resource_tracker._pid}}/fd/2"))
+print(os.readlink("/proc/self/fd/2"))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("quiet", [True, False])
+def test_the_command_line_starts_the_resource_tracker_with_a_silent_stderr(
+    quiet: bool, tmp_path: Path
+) -> None:
+    # the CI run of 2026-12-18: a tracker's warning about a killed worker's leftovers came
+    # after the interrupted command's last line; the command line starts it silent
+    import subprocess
+
+    err = tmp_path / "err.txt"
+    with err.open("w") as fh:
+        out = subprocess.run([sys.executable, "-c", _TRACKER_STDERR.format(quiet=quiet)],
+                             stdout=subprocess.PIPE, stderr=fh, text=True, check=True)  # fmt: skip
+    tracker, mine = out.stdout.split()
+    assert (tracker == os.devnull) is quiet
+    assert mine == str(err)  # the caller's own standard error is back where it was

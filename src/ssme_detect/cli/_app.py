@@ -72,8 +72,10 @@ def main(argv: list[str] | None = None) -> int:
         interrupted.
     """
     from ssme_detect.core.outputs import committed_outputs
+    from ssme_detect.core.parallel import quiet_resource_trackers
 
     args = sys.argv[1:] if argv is None else argv
+    quiet_resource_trackers()  # nothing of joblib's housekeeping after the last line
     committed_outputs(reset=True)
     try:
         out = app(args=args, standalone_mode=False, prog_name="ssme-detect")

@@ -6,20 +6,54 @@ well as to the main process. A worker that gets it while it starts or works prin
 temporary files to joblib's resource tracker, which then warns about them after the
 command's last line. :func:`parallel_map` therefore starts the workers with SIGINT
 blocked (a blocked signal stays blocked across ``fork`` and ``exec``): only the main
-process hears Ctrl-C, and it stops the workers itself, in order.
+process hears Ctrl-C, and it stops the workers itself, in order. A command line that
+promises one last line (:func:`quiet_resource_trackers`) also starts the resource
+trackers with their standard error on the null device: what they say of a killed
+worker's leftovers at their own exit, after the caller's, is joblib's housekeeping
+(joblib/joblib#1091), not the user's business.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import sys
 import threading
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 from ssme_detect.core.progress import track
 
-__all__ = ["parallel_map", "start_workers_deaf_to_ctrl_c"]
+__all__ = ["parallel_map", "quiet_resource_trackers", "start_workers_deaf_to_ctrl_c"]
+
+_QUIET_TRACKERS = False
+
+
+def quiet_resource_trackers(quiet: bool = True) -> None:
+    """Start joblib's resource trackers (when :func:`parallel_map` first needs them) with
+    their standard error on the null device (module notes); the command line does."""
+    global _QUIET_TRACKERS
+    _QUIET_TRACKERS = quiet
+
+
+@contextlib.contextmanager
+def _stderr_to_null(on: bool) -> Iterator[None]:
+    """File descriptor 2 on the null device for the block (children started in it keep
+    it); restored after."""
+    if not on:
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
 
 
 def _uses_process_workers(n_jobs: int) -> int:
@@ -57,8 +91,9 @@ def start_workers_deaf_to_ctrl_c(n_jobs: int) -> None:
     from joblib.externals.loky.backend import resource_tracker as loky_tracker
 
     # launching either resource tracker unblocks SIGINT in the caller: launch them first
-    loky_tracker.ensure_running()
-    stdlib_tracker.ensure_running()
+    with _stderr_to_null(_QUIET_TRACKERS):
+        loky_tracker.ensure_running()
+        stdlib_tracker.ensure_running()
     before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         Parallel(n_jobs=n_jobs)(delayed(os.getpid)() for _ in range(n))
