@@ -95,9 +95,9 @@ class GapWhere(DeprecatedDictAccess):
         Per run: its share of the samples and the NRMSE per output (on the channel's
         overall scale).
     levels, amplitudes
-        Per channel (outputs and inputs): quantile bins of its level and of its amplitude
-        (distance from its median), with the NRMSE per output in each
-        (:func:`~ssme_detect.gap.where.amplitude_nrmse`).
+        Per channel (outputs and inputs): quantile bins of its level and of its local
+        amplitude (the RMS excursion about its median over 2 % of the run), with the NRMSE
+        per output in each (:func:`~ssme_detect.gap.where.amplitude_nrmse`).
     localisation
         Where the gap lies in one sentence, and every grouping's excess share
         (:func:`~ssme_detect.gap.localise.localise`).
