@@ -7,8 +7,6 @@ change-point segmentation took minutes.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -57,14 +55,23 @@ def test_the_steady_window_is_relative_to_the_run_not_to_seconds() -> None:
     assert {k for *_, k in a} == {"steady", "transient"}
 
 
-def test_steady_mask_is_linear_in_the_record() -> None:
-    # PELT took 0.9 s on 1,000 samples and 7.4 s on 2,000 (2026-12-18); this is a filter:
-    # 200,000 samples must take well under a second on a loaded machine
+def test_steady_mask_is_the_brute_force_answer() -> None:
+    # a sample is steady when some window of w samples holding it moves at most tol of the
+    # column's range; the running extrema must give what checking every window gives (the
+    # speed against 0.3's PELT is benchmarks/gap_speed.py's, not a timed test's)
     rng = np.random.default_rng(0)
-    x = np.cumsum(rng.standard_normal((200_000, 2)), axis=0)
-    t0 = time.perf_counter()
-    steady_mask(x, 401, 0.03)
-    assert time.perf_counter() - t0 < 5.0  # a generous bound: catches a quadratic step only
+    x = np.cumsum(rng.standard_normal((600, 2)) * (rng.random((600, 1)) < 0.05), axis=0)
+    w, tol = 21, 0.03
+    span = x.max(axis=0) - x.min(axis=0)
+    want = np.zeros(600, dtype=bool)
+    for a in range(600 - w + 1):
+        seg = x[a : a + w]
+        if np.all((seg.max(axis=0) - seg.min(axis=0)) <= tol * span):
+            want[a : a + w] = True
+    got = steady_mask(x, w, tol)
+    assert want.any()
+    assert not want.all()
+    np.testing.assert_array_equal(got, want)
 
 
 def test_a_moving_input_is_never_steady() -> None:

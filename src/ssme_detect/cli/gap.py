@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any, cast
+from typing import Annotated, Any
 
 import typer
 
@@ -296,29 +296,17 @@ def gap(
         noise_doc = _noise_levels(noise, real_runs, DEFAULT_NOISE if ssme else {})
         noise_var = {c: v["sd"] ** 2 for c, v in noise_doc.items() if v["sd"]}
         held = None if heldout is None else _heldout(heldout)
+        side: dict[str, Any] = {"sim": sim_runs}  # exactly one of --sim, --model (checked)
         if model is not None:
             try:
                 simulator, is_engine = model_simulator(model, real_runs)
             except DataError as exc:  # the saved model's own message, with the option
                 raise DataError(f"--model {model!r}: {exc}") from None
-            result = diagnose_gap(
-                real_runs,
-                simulator=simulator,
-                engine=is_engine,
-                noise_var=noise_var,
-                region=region,
-                max_leftover=max_leftover,
-                heldout=held,
-            )
-        else:  # exactly one of --sim and --model was checked above
-            result = diagnose_gap(
-                real_runs,
-                sim=cast(Any, sim_runs),
-                noise_var=noise_var,
-                region=region,
-                max_leftover=max_leftover,
-                heldout=held,
-            )
+            side = {"simulator": simulator, "engine": is_engine}
+        result = diagnose_gap(
+            real_runs, noise_var=noise_var, region=region, max_leftover=max_leftover,
+            heldout=held, **side,
+        )  # fmt: skip
         doc = result.to_dict()
         doc["intake"] = real_runs.report
         doc["noise"] = noise_doc

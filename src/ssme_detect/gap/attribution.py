@@ -99,7 +99,7 @@ from ssme_detect.gap.evidence import (
     sample_scores,
     vuong_z,
 )
-from ssme_detect.gap.fitting import fit_pair, fit_theta
+from ssme_detect.gap.fitting import fit_pair, fit_theta, weighted_misfit
 from ssme_detect.gap.nonlinear import clip_levels
 from ssme_detect.gap.verdict import NO_GAP_Z, Attribution, Fit, decide, explains
 from ssme_detect.gap.where import channel_nrmse
@@ -131,17 +131,13 @@ def _best_shape(
     """The shape of ``group`` (one effect on one channel) of the least weighted misfit on
     the calibration runs, its parameter and its prediction."""
     real, u, y_sim = cal
-    best: tuple[float, Candidate, float, np.ndarray] | None = None
-    for c in group:
+    fits = []
+    for c in group:  # never empty: the groups are built from the candidates
         theta = fit_theta(c, real, u, y_sim, dt, weights, simulate, n_grid)
         pred = predict(c, theta, u, y_sim, dt, simulate)
-        rss, _ = channel_rss(real, pred)
-        with np.errstate(over="ignore"):
-            cost = float(np.sum(rss * weights))
-        if best is None or cost < best[0]:
-            best = (cost, c, theta, pred)
-    assert best is not None  # a group holds at least one shape
-    return best[1], best[2], best[3]
+        fits.append((weighted_misfit(real, pred, weights), c, theta, pred))
+    _, c, theta, pred = min(fits, key=lambda f: f[0])
+    return c, theta, pred
 
 
 def attribute(

@@ -30,7 +30,16 @@ from ssme_detect.gap.screen import CONFIRM, screen_pieces
 from ssme_detect.gap.verdict import Fit
 from ssme_detect.gap.where import channel_nrmse
 
-__all__ = ["fit_pair", "fit_theta"]
+__all__ = ["fit_pair", "fit_theta", "weighted_misfit"]
+
+
+def weighted_misfit(real: np.ndarray, pred: np.ndarray, weights: np.ndarray) -> float:
+    """The fit's criterion: each channel's residual sum of squares times its weight (the
+    inverse of the unmodified residual's mean square), summed; +inf for a candidate far
+    off its data."""
+    rss, _ = channel_rss(real, pred)
+    with np.errstate(over="ignore"):
+        return float(np.sum(rss * weights))
 
 
 def fit_theta(
@@ -54,11 +63,7 @@ def fit_theta(
             return None  # stops): no fit there, the worst
 
     def misfit(pred: np.ndarray | None) -> float:
-        if pred is None:
-            return math.inf
-        rss, _ = channel_rss(real, pred)
-        with np.errstate(over="ignore"):  # a candidate far off its data: +inf, the worst
-            return float(np.sum(rss * weights))
+        return math.inf if pred is None else weighted_misfit(real, pred, weights)
 
     def cost(theta: float) -> float:
         return misfit(run(theta))
@@ -81,7 +86,7 @@ def fit_theta(
         found = c.effect.pieces(x, lo, hi)
         if found is not None:  # else too many to enumerate: the grid and refinement
             thetas, outs = found
-            base = run(c.effect.null)
+            base = predict(c, c.effect.null, u, y_sim, dt, simulate, fixed)
             one = replace(c, index=0)  # the candidate on x alone
             steps = np.stack(
                 [with_input_effects([(one, float(t))], x[..., None], dt)[..., 0] for t in grid]

@@ -89,7 +89,15 @@ import numpy as np
 from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.gap.effects import EFFECTS
 
-__all__ = ["DRIFT_T_S", "FINE", "PILOT_TAU_S", "HiddenEffect", "equivalent", "hidden_outputs"]
+__all__ = [
+    "DRIFT_T_S",
+    "FINE",
+    "PILOT_TAU_S",
+    "HiddenEffect",
+    "design_position",
+    "equivalent",
+    "hidden_outputs",
+]
 
 #: Fine steps per sample of the hidden simulation.
 FINE = 4
@@ -363,10 +371,16 @@ def equivalent(h: HiddenEffect, t_s: np.ndarray, ref: float) -> float:
     if h.effect == "saturation":
         return float(ref - th)
     if h.effect == "valve-characteristic":
-        from ssme_detect.engine import layout as L
-        from ssme_detect.engine.model import default_engine
-
-        c = default_engine().coef
-        th_d = float(c[L.C_TH_OPOV_D] if _valve(h.channel) == "OPOV" else c[L.C_TH_FPOV_D])
+        th_d = design_position(h.channel)
         return float((1.0 + th) * (ref / th_d) ** th - 1.0)
     return float(th)
+
+
+def design_position(channel: str) -> float:
+    """The valve's design position [deg], where the engine's flow characteristic was
+    calibrated (the pivot of the valve-characteristic candidates)."""
+    from ssme_detect.engine import layout as L
+    from ssme_detect.engine.model import default_engine
+
+    c = default_engine().coef
+    return float(c[L.C_TH_OPOV_D] if _valve(channel) == "OPOV" else c[L.C_TH_FPOV_D])

@@ -129,25 +129,23 @@ def localise(
         kinds = ["steady", "transient"]
         add("segment", None, kinds, [seg[k]["fraction"] for k in kinds],
             [seg[k]["nrmse"][j] for k in kinds])  # fmt: skip
-    for kind, key in (("amplitude", "amplitudes"), ("level", "levels")):
-        for var, block in (where.get(key) or {}).items():
-            bins = block["bins"] if isinstance(block, Mapping) else block
-            nb = len(bins)
-            add(kind, var, [_bin_name(kind, g, nb) for g in range(nb)],
-                [b["fraction"] for b in bins], [b["nrmse"][j] for b in bins])  # fmt: skip
+    binned = [(kind, var, block["bins"] if isinstance(block, Mapping) else block)
+              for kind, key in (("amplitude", "amplitudes"), ("level", "levels"))
+              for var, block in (where.get(key) or {}).items()]  # fmt: skip
+    for kind, var, bins in binned:
+        nb = len(bins)
+        add(kind, var, [_bin_name(kind, g, nb) for g in range(nb)],
+            [b["fraction"] for b in bins], [b["nrmse"][j] for b in bins])  # fmt: skip
     run_row = next((r for r in rows if r["dimension"] == "run"), None)
     if run_row is not None:
-        names = [r for r in run_names if r in runs]
-        ms = [runs[r]["nrmse"][j] ** 2 for r in names]
+        ms = [runs[r]["nrmse"][j] ** 2 for r in run_names if r in runs]
         best: tuple[float, str] | None = None
-        for kind, key in (("amplitude", "amplitudes"), ("level", "levels")):
-            for var, block in (where.get(key) or {}).items():
-                bins = block["bins"] if isinstance(block, Mapping) else block
-                if not bins or "run_fractions" not in bins[0]:
-                    continue
-                r2 = runs_explained(ms, bins, j)
-                if np.isfinite(r2) and (best is None or r2 > best[0]):
-                    best = (r2, f"{kind} of `{var}`")
+        for kind, var, bins in binned:
+            if not bins or "run_fractions" not in bins[0]:
+                continue
+            r2 = runs_explained(ms, bins, j)
+            if np.isfinite(r2) and (best is None or r2 > best[0]):
+                best = (r2, f"{kind} of `{var}`")
         if best is not None:
             run_row["explained_r2"] = best[0]
             if best[0] >= EXPLAINED_R2:

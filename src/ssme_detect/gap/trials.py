@@ -59,7 +59,7 @@ from ssme_detect.core.errors import ConfigError, describe
 from ssme_detect.core.validate import check_seed
 from ssme_detect.engine.channels import COMMAND_INPUTS, SAMPLE_INTERVAL_S
 from ssme_detect.gap.effects import EFFECTS
-from ssme_detect.gap.hidden import HiddenEffect, equivalent, hidden_outputs
+from ssme_detect.gap.hidden import HiddenEffect, design_position, equivalent, hidden_outputs
 
 __all__ = [
     "DETECTABLE_SNR",
@@ -234,10 +234,7 @@ def _calibrate(
     }.get(name, (0.0, 0.0))
     if name == "valve-characteristic" and shape == "cubic":
         q = INPUTS.index(channel)
-        from ssme_detect.gap.simulators import EngineSimulator
-
-        design = EngineSimulator(SAMPLE_INTERVAL_S, OUTPUTS, INPUTS).design_inputs[channel]
-        levels = (float(design), float(np.ptp(commands[..., q])) or 1.0)
+        levels = (design_position(channel), float(np.ptp(commands[..., q])) or 1.0)
 
     def hidden(m: float) -> HiddenEffect:
         if name == "saturation":
