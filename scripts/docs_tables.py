@@ -121,12 +121,20 @@ def dynamics() -> str:
             + " ms."
         )
         lines.append("")
-        lines.append("| step of 0.5 deg | output | gain per deg | time to 63% [s] |")
-        lines.append("|---|---|---|---|")
+        lines.append(
+            "| step of 0.5 deg | output | gain per deg | time to 63% [s] | peak | "
+            "settling (2 %) [s] |"
+        )
+        lines.append("|---|---|---|---|---|---|")
         for valve in ("opov", "fpov"):
             s = step_response(model, power, mr, valve)
             for k in s.gain:
-                lines.append(f"| {valve.upper()} | `{k}` | {s.gain[k]:+.4g} | {s.t63_s[k]:.3f} |")
+                t63 = f"{s.t63_s[k]:.3f}" if s.monotone[k] else "not monotone"
+                peak = f"{s.peak[k]:+.4g} at {s.peak_s[k]:.3f} s"
+                lines.append(
+                    f"| {valve.upper()} | `{k}` | {s.gain[k]:+.4g} | {t63} | {peak} | "
+                    f"{s.settling_s[k]:.3f} |"
+                )
         lines.append("")
     return "\n".join(lines).rstrip()
 
@@ -217,7 +225,7 @@ def main() -> int:
         from ssme_detect.cli import main as cli
 
         with tempfile.TemporaryDirectory() as d:
-            cli(["identify", "--out", f"{d}/m.json", "--json", f"{d}/o.json"])
+            cli(["identify", "--out", f"{d}/m.sdm", "--json", f"{d}/o.json"])
             out = json.loads(Path(f"{d}/o.json").read_text())
         IDENT_DOC.write_text(render_identification(IDENT_DOC.read_text(), out))
         return 0

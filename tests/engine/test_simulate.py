@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ssme_detect.core.errors import ConfigError
-from ssme_detect.engine import COLUMNS, EngineModel, simulate, simulate_batch
+from ssme_detect.engine import COLUMNS, ControllerSettings, EngineModel, simulate, simulate_batch
 from ssme_detect.engine.profiles import CommandHistory
 
 
@@ -39,8 +39,13 @@ def test_closed_loop_reacts_to_a_stuck_valve(model: EngineModel) -> None:
     nominal = simulate("paper", noise="none", model=model)
     closed = simulate("paper", ["opov-stuck:47"], mode="closed", noise="none", model=model)
     replay = simulate("paper", ["opov-stuck:47"], noise="none", model=model)
-    # the thrust loop asks for more OPOV than nominal once the valve sticks ...
-    assert closed["opov_cmd_deg"].max() > nominal["opov_cmd_deg"].max() + 1.0
+    # the thrust loop asks for more OPOV once the valve sticks, but its tracking
+    # anti-windup keeps the command within the band of the stuck valve's position ...
+    band = ControllerSettings().tracking_band_deg
+    stuck = closed.true("opov_pos_deg") > 47.0 - 1e-6
+    assert closed["opov_cmd_deg"][stuck].max() > 47.0 + 0.5 * band
+    assert closed["opov_cmd_deg"].max() <= 47.0 + band + 1e-9
+    assert nominal["opov_cmd_deg"].max() > 47.0 + band
     # ... and the MR loop moves the FPOV, which partly masks the fault in MR (at the cost
     # of chamber pressure: less fuel-side power follows the oxidizer shortfall)
     dmr_closed = np.abs(closed.true("mr") - nominal.true("mr")).mean()

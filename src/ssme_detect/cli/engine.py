@@ -225,7 +225,15 @@ def step_response_cmd(
             "mr": mr,
             "time_constants_s": [float(t) for t in lin.time_constants()],
             "steps": {
-                v: {"step_deg": s.step_deg, "gain_per_deg": s.gain, "t63_s": s.t63_s}
+                v: {
+                    "step_deg": s.step_deg,
+                    "gain_per_deg": s.gain,
+                    "t63_s": s.t63_s,
+                    "monotone": s.monotone,
+                    "peak": s.peak,
+                    "peak_s": s.peak_s,
+                    "settling_s": s.settling_s,
+                }
                 for v, s in steps.items()
             },
         }
@@ -234,4 +242,12 @@ def step_response_cmd(
     con.print("time constants [s]: " + ", ".join(f"{t:.4f}" for t in result["time_constants_s"]))
     for v, s in steps.items():
         for k in s.gain:
-            con.print(f"{v} step -> {k:12s} gain {s.gain[k]:10.4f}/deg  t63 {s.t63_s[k]:.3f} s")
+            shape = (
+                f"t63 {s.t63_s[k]:.3f} s"
+                if s.monotone[k]
+                else f"not monotone: peak {s.peak[k]:+.4g} at {s.peak_s[k]:.3f} s"
+            )
+            con.print(
+                f"{v} step -> {k:12s} gain {s.gain[k]:10.4f}/deg  {shape}, "
+                f"settles (2 %) in {s.settling_s[k]:.3f} s"
+            )

@@ -6,9 +6,10 @@ instead), and the sim-to-real gap tool re-runs one as its simulator
 (:func:`~ssme_detect.gap.diagnosis.diagnose_gap` with ``simulator=plant``; ``ssme-detect gap
 --model plant:FILE`` for a saved model). The SSME engine is a plant
 (:class:`~ssme_detect.engine.plant.SSMEPlant`), and so is a model identified from records
-(:class:`~ssme_detect.workflow.model.PlantModel`). The benchmark's campaign is still the
-SSME's. A plant has named inputs and outputs with units, a sample interval, and a
-``simulate`` method that maps an input array to an output array, time-first:
+(:class:`~ssme_detect.workflow.model.PlantModel`). The benchmark on injected sensor and
+actuator faults takes one too (:func:`~ssme_detect.bench.plant_benchmark.plant_benchmark`);
+the stuck-valve campaign is the SSME's. A plant has named inputs and outputs with units, a
+sample interval, and a ``simulate`` method that maps an input array to an output array, time-first:
 
 * one run: ``u`` of shape ``(n_samples, n_inputs)`` -> ``y`` ``(n_samples, n_outputs)``;
 * a batch: ``(n_runs, n_samples, n_inputs)`` -> ``(n_runs, n_samples, n_outputs)``.

@@ -31,6 +31,7 @@ from ssme_detect.engine.simulate import (
     IntegratorSettings,
     Scenario,
     nominal_commands,
+    nominal_demands,
     simulate,
     simulate_batch,
 )
@@ -68,6 +69,7 @@ __all__ = [
     "linearize",
     "load_thermo_table",
     "nominal_commands",
+    "nominal_demands",
     "paper_profile",
     "parameter_table",
     "parse_fault",

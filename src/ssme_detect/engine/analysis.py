@@ -13,8 +13,9 @@ of the final change (for a first-order response, its time constant).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -26,7 +27,14 @@ from ssme_detect.engine.profiles import CommandHistory
 from ssme_detect.engine.simulate import simulate
 from ssme_detect.engine.trim import trim
 
-__all__ = ["Linearization", "StepResponse", "linearize", "step_response"]
+__all__ = [
+    "MONOTONE_TOL",
+    "Linearization",
+    "StepResponse",
+    "describe_response",
+    "linearize",
+    "step_response",
+]
 
 
 @dataclass(frozen=True)
@@ -85,9 +93,21 @@ def linearize(
     return Linearization(a, b, c, np.zeros((len(idx), m)), x0, u0, tuple(outputs))
 
 
+#: Share of the final change a response may pass beyond it, or go the other way, and
+#: still count as monotone; also the settling band.
+MONOTONE_TOL = 0.02
+
+
 @dataclass(frozen=True)
 class StepResponse:
     """Open-loop response to a step of one valve command.
+
+    For each output, :math:`\\Delta y(t) = y(t) - y(0)` after the step, with final change
+    :math:`\\Delta y_\\infty` (the mean of the last 2 % of the run). The response is
+    *monotone* when it never passes the final change, nor goes the other way, by more
+    than 2 % of :math:`|\\Delta y_\\infty|`. Only a monotone response has a time
+    constant; for any other (a dip, an overshoot, an inverse response) the time to 63 %
+    says nothing, so it is NaN and the peak and the settling time describe it.
 
     Attributes
     ----------
@@ -98,13 +118,58 @@ class StepResponse:
     gain
         ``{output: final change / step}`` in output units per degree.
     t63_s
-        ``{output: time to 63.2% of the final change}`` [s].
+        ``{output: time to 63.2 % of the final change}`` [s], monotone responses only
+        (NaN otherwise).
+    monotone
+        ``{output: whether the response is monotone}``.
+    peak
+        ``{output: the peak change}`` in output units: the largest in magnitude for a
+        monotone response; otherwise the excursion that makes it not monotone (the
+        largest overshoot beyond the final change, or the deepest inverse excursion,
+        whichever is larger relative to the final change).
+    peak_s
+        ``{output: time of the peak after the step}`` [s].
+    settling_s
+        ``{output: time after which the response stays within 2 % of the larger of
+        |final change| and |peak| about the final change}`` [s].
     """
 
     valve: str
     step_deg: float
     gain: dict[str, float]
     t63_s: dict[str, float]
+    monotone: dict[str, bool] = field(default_factory=dict)
+    peak: dict[str, float] = field(default_factory=dict)
+    peak_s: dict[str, float] = field(default_factory=dict)
+    settling_s: dict[str, float] = field(default_factory=dict)
+
+
+def describe_response(
+    dy: np.ndarray, final: float, dt: float
+) -> tuple[float, bool, float, float, float]:
+    """``(t63, monotone, peak, peak time, settling time)`` of a step's change ``dy``.
+
+    ``dy[0]`` is the sample at the step; times count from it. See :class:`StepResponse`.
+    """
+    i_peak = int(np.argmax(np.abs(dy)))
+    peak = float(dy[i_peak])
+    scale = max(abs(final), abs(peak))
+    if scale < 1e-12:
+        return math.nan, True, 0.0, 0.0, 0.0
+    outside = np.nonzero(np.abs(dy - final) > MONOTONE_TOL * scale)[0]
+    settling = float((outside[-1] + 1) * dt) if outside.size else 0.0
+    if abs(final) < 1e-12:
+        return math.nan, False, peak, i_peak * dt, settling
+    frac = dy / final
+    over = float(frac.max()) - 1.0  # beyond the final change
+    under = -float(frac.min())  # the other way
+    monotone = bool(over <= MONOTONE_TOL and under <= MONOTONE_TOL)
+    if not monotone:  # the excursion that makes it so: an overshoot or an inverse response
+        i_peak = int(np.argmax(frac)) if over >= under else int(np.argmin(frac))
+        peak = float(dy[i_peak])
+    hit = np.nonzero(frac >= 1.0 - math.exp(-1.0))[0]
+    t63 = float(hit[0] * dt) if (monotone and hit.size) else math.nan
+    return t63, monotone, peak, i_peak * dt, settling
 
 
 def step_response(
@@ -134,18 +199,14 @@ def step_response(
             np.array([0.0, t_step]), np.array([o, o]), np.array([f, f + step_deg])
         )
     run = simulate(hist, duration=duration, dt=dt, noise="none", model=model)
-    gain: dict[str, float] = {}
-    t63: dict[str, float] = {}
+    out = StepResponse(valve, float(step_deg), {}, {})
     k0 = round(t_step / dt)
     for name in outputs:
         y = run.true(name)
         dy = y - y[0]
         final = float(np.mean(dy[-max(5, len(dy) // 50) :]))
-        gain[name] = final / step_deg
-        if abs(final) < 1e-12:
-            t63[name] = float("nan")
-            continue
-        frac = dy[k0:] / final
-        hit = np.nonzero(frac >= 1.0 - np.exp(-1.0))[0]
-        t63[name] = float(hit[0] * dt) if hit.size else float("nan")
-    return StepResponse(valve, float(step_deg), gain, t63)
+        out.gain[name] = final / step_deg
+        t63, mono, peak, t_peak, settle = describe_response(dy[k0:], final, dt)
+        out.t63_s[name], out.monotone[name] = t63, mono
+        out.peak[name], out.peak_s[name], out.settling_s[name] = peak, t_peak, settle
+    return out

@@ -28,8 +28,11 @@ first-order actuators (:func:`~ssme_detect.engine.components.servo_rate`; each v
 servo may carry imperfections, none by default: an added time constant
 ``C_*POV_TAU_X``, a lower slew rate ``C_*POV_SLEW``, play ``C_*POV_PLAY``, and a
 flow-characteristic exponent factor ``C_*POV_K_X``); the CCV follows its mainstage
-schedule, a function of the chamber pressure in percent of rated power level (fully open
-at and above ``C_CCV_P_HI``, ``C_CCV_MIN`` open at and below ``C_CCV_P_LO``).
+schedule (fully open at and above ``C_CCV_P_HI`` of rated power level, ``C_CCV_MIN`` open
+at and below ``C_CCV_P_LO``) through a rate-limited first-order actuator. The controller
+schedules it on the *commanded* power and hands the engine that demand (``ccv_dem``);
+a NaN demand schedules it on the engine's own chamber pressure instead (0.3's engine,
+and an open-loop command history that gives no CCV demand).
 
 Faults act inside these equations: a stuck valve cannot be commanded above its
 severity, a frozen valve stops moving, a drifting valve's command drifts, a turbine
@@ -109,6 +112,7 @@ def rhs(
     t_sw: float,
     cmd_o: float,
     cmd_f: float,
+    ccv_dem: float,
     c: np.ndarray,
     fault: np.ndarray,
     props: np.ndarray,
@@ -120,6 +124,9 @@ def rhs(
     want_aux: bool,
 ) -> int:
     """Evaluate the state derivative ``xdot`` (and, if ``want_aux``, the outputs ``aux``).
+
+    ``ccv_dem`` is the CCV position the controller demands (fraction open), or NaN for
+    the schedule on the chamber pressure :math:`p_c` (:func:`ccv_schedule`).
 
     ``t`` is the time of the evaluation (drift ramps use it) and ``t_sw`` the time at
     which faults are switched on (``t >= onset``); the integrator holds ``t_sw`` at the
@@ -279,7 +286,8 @@ def rhs(
         else servo_rate(ce_f, th_f, tau + c[L.C_FPOV_TAU_X], min(rate, c[L.C_FPOV_SLEW]),
                         c[L.C_FPOV_PLAY])
     )  # fmt: skip
-    xdot[L.X_CCV] = actuator_rate(ccv_schedule(p_c, c), ccv, c[L.C_CCV_TAU], c[L.C_CCV_RATE])
+    ccv_target = ccv_schedule(p_c, c) if math.isnan(ccv_dem) else ccv_dem
+    xdot[L.X_CCV] = actuator_rate(ccv_target, ccv, c[L.C_CCV_TAU], c[L.C_CCV_RATE])
 
     if want_aux:
         ox_tot = m_mov + m_op + m_fp

@@ -15,11 +15,19 @@ taken by forward differences, may be reused for ``jac_every`` steps. Commands ar
 constant over a control tick (zero-order hold); the tick is a whole number of steps,
 and a sample a whole number of ticks.
 
-A closed-loop run computes its commands at each tick from the chamber pressure and
-mixture ratio with two PI loops and a feed-forward from the trim map (see
-:mod:`ssme_detect.engine.control`); an open-loop run replays the commands it is given.
-Either way the commands actually applied are returned, so a closed-loop nominal run
-can be replayed open-loop on a faulted engine.
+A closed-loop run computes its commands at each tick from the *sensed* chamber
+pressure and mixture ratio with two PI loops and a feed-forward from the trim map
+(:class:`~ssme_detect.engine.simulate.ControllerSettings`): the sensed value is the true
+one through the sensor's first-order lag (discretised exactly at the tick), plus the
+bias, the sensor faults and the noise of that tick (``sense``). Each loop's command is
+limited to the valve travel and to an authority about the feed-forward, with
+conditional integration at those limits, and tracks the valve's measured position: a
+command more than a band beyond the position is held at the band and the integrator
+set to match (back-calculation on the actuator's position, so a stuck valve cannot wind
+the loop up). The CCV demand is the schedule on the *requested* power. An open-loop run
+replays the commands (OPOV, FPOV, CCV demand) it is given. Either way the commands
+actually applied are returned, so a closed-loop nominal run can be replayed open-loop
+on a faulted engine.
 
 The batch runs in parallel over runs (numba ``prange``); each run is independent, so
 the result does not depend on the number of threads.
@@ -33,18 +41,19 @@ import numpy as np
 from numba import njit, prange
 
 from ssme_detect.engine import layout as L
-from ssme_detect.engine.dynamics import N_WORK, rhs
+from ssme_detect.engine.dynamics import N_WORK, ccv_schedule, rhs
 
-__all__ = ["N_CTRL_HEAD", "STATUS_NETWORK", "STATUS_NONFINITE", "integrate_batch"]
+__all__ = ["N_CTRL_HEAD", "STATUS_NETWORK", "STATUS_NONFINITE", "integrate_batch", "pi_step"]
 
 # numba caches this file's kernels keyed on this file alone, with the equations of
 # dynamics.py and components.py compiled in: a change there must come with a new
 # version here, or a stale cache would run the old equations.
-KERNEL_VERSION = 2  # 2: per-valve servo imperfections (play, added lag, slew, characteristic)
+KERNEL_VERSION = 3  # 3: sensed outputs, position tracking, authority, CCV demand
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 STATUS_NETWORK = 1
 STATUS_NONFINITE = 2
-N_CTRL_HEAD = 11  # kp_pc, ki_pc, kp_mr, ki_mr, dt, pw0, dpw, n_pw, mr0, dmr, n_mr
+# kp_pc, ki_pc, kp_mr, ki_mr, dt, pw0, dpw, n_pw, mr0, dmr, n_mr, band, authority, ccv
+N_CTRL_HEAD = 14
 
 
 @njit(cache=True)
@@ -139,6 +148,48 @@ def feedforward(ctrl: np.ndarray, power: float, mr: float) -> tuple[float, float
 
 
 @njit(cache=True)
+def pi_step(
+    ff: float,
+    sign: float,
+    kp: float,
+    ki: float,
+    e: float,
+    integ: float,
+    dt: float,
+    pos: float,
+    band: float,
+    authority: float,
+    vmax: float,
+) -> tuple[float, float]:
+    r"""One tick of a valve loop: the command and the integrator's new state.
+
+    :math:`v = \theta^{ff} + s\,k_p e + s\,k_i (I + e\,\Delta t)` (``sign`` :math:`s`),
+    clipped to :math:`[\max(0, \theta^{ff} - A), \min(\theta_{max}, \theta^{ff} + A)]`;
+    the integrator advances only when :math:`v` lies inside (conditional integration).
+    A command more than the band :math:`b` beyond the measured position :math:`\theta`
+    is held at :math:`\theta \pm b`, and :math:`I` set so that the loop's output equals
+    it (tracking anti-windup). With :math:`A = b = \infty` this is 0.3's loop exactly.
+    """
+    i_new = integ + e * dt
+    v = ff + sign * kp * e + sign * ki * i_new  # 0.3's order of operations, bit for bit
+    lo = max(0.0, ff - authority)
+    hi = min(vmax, ff + authority)
+    if lo < v < hi:
+        integ = i_new
+    u = min(max(v, lo), hi)
+    target = u
+    if u > pos + band:
+        target = pos + band
+    elif u < pos - band:
+        target = pos - band
+    if target != u:
+        u = target
+        if ki > 0.0:
+            integ = (sign * (u - ff) - kp * e) / ki
+    return u, integ
+
+
+@njit(cache=True)
 def _run_one(
     r: int,
     x0: np.ndarray,
@@ -147,6 +198,8 @@ def _run_one(
     integ0: np.ndarray,
     closed: bool,
     ctrl: np.ndarray,
+    sense: np.ndarray,
+    lag_a: np.ndarray,
     c: np.ndarray,
     faults: np.ndarray,
     props: np.ndarray,
@@ -158,6 +211,7 @@ def _run_one(
     scale: np.ndarray,
     out_x: np.ndarray,
     out_aux: np.ndarray,
+    out_sense: np.ndarray,
     status: np.ndarray,
 ) -> None:
     n = L.N_STATE
@@ -183,6 +237,8 @@ def _run_one(
     integ_pc = integ0[r, 0]
     integ_mr = integ0[r, 1]
     vmax = c[L.C_VALVE_MAX]
+    lag_pc = 0.0
+    lag_mr = 0.0
     step = 0
     for k in range(n_ticks):
         t = k * dt_tick
@@ -194,6 +250,7 @@ def _run_one(
                 t + 0.5 * h,
                 cmds[r, k, 0],
                 cmds[r, k, 1],
+                cmds[r, k, 2],
                 c,
                 fault,
                 props,
@@ -211,20 +268,56 @@ def _run_one(
         if closed:
             pw_ref = refs[r, k, 0]
             mr_ref = refs[r, k, 1]
+            # what the sensors report: lag (exact at the tick), then bias, faults, noise
+            lag_pc = (
+                aux[L.A_PC]
+                if k == 0 or lag_a[0] >= 1.0
+                else (lag_pc + lag_a[0] * (aux[L.A_PC] - lag_pc))
+            )
+            lag_mr = (
+                aux[L.A_MR]
+                if k == 0 or lag_a[1] >= 1.0
+                else (lag_mr + lag_a[1] * (aux[L.A_MR] - lag_mr))
+            )
+            pc_s = lag_pc + sense[r, k, 0]
+            mr_s = lag_mr + sense[r, k, 1]
+            if k % ticks_per_sample == 0:
+                out_sense[r, k // ticks_per_sample, 0] = pc_s
+                out_sense[r, k // ticks_per_sample, 1] = mr_s
             ff_o, ff_f = feedforward(ctrl, pw_ref, mr_ref)
-            e_pc = pw_ref - aux[L.A_PC] * L.PSI / c[L.C_PC_RPL]
-            e_mr = mr_ref - aux[L.A_MR]
-            u_o = ff_o + ctrl[0] * e_pc + ctrl[1] * (integ_pc + e_pc * ctrl[4])
-            u_f = ff_f - ctrl[2] * e_mr - ctrl[3] * (integ_mr + e_mr * ctrl[4])
-            # conditional integration (anti-windup): integrate only inside the travel
-            if 0.0 < u_o < vmax:
-                integ_pc += e_pc * ctrl[4]
-            if 0.0 < u_f < vmax:
-                integ_mr += e_mr * ctrl[4]
-            cmds[r, k, 0] = min(max(u_o, 0.0), vmax)
-            cmds[r, k, 1] = min(max(u_f, 0.0), vmax)
+            u_o, integ_pc = pi_step(
+                ff_o,
+                1.0,
+                ctrl[0],
+                ctrl[1],
+                pw_ref - pc_s * L.PSI / c[L.C_PC_RPL],
+                integ_pc,
+                ctrl[4],
+                aux[L.A_OPOV],
+                ctrl[11],
+                ctrl[12],
+                vmax,
+            )
+            u_f, integ_mr = pi_step(
+                ff_f,
+                -1.0,
+                ctrl[2],
+                ctrl[3],
+                mr_ref - mr_s,
+                integ_mr,
+                ctrl[4],
+                aux[L.A_FPOV],
+                ctrl[11],
+                ctrl[12],
+                vmax,
+            )
+            cmds[r, k, 0] = u_o
+            cmds[r, k, 1] = u_f
+            # the CCV on the requested power, or (NaN) on the chamber pressure as in 0.3
+            cmds[r, k, 2] = ccv_schedule(pw_ref * c[L.C_PC_RPL], c) if ctrl[13] > 0.5 else math.nan
         cmd_o = cmds[r, k, 0]
         cmd_f = cmds[r, k, 1]
+        ccv_d = cmds[r, k, 2]
         if k % ticks_per_sample == 0:
             s = k // ticks_per_sample
             for i in range(n):
@@ -234,16 +327,17 @@ def _run_one(
         for m in range(n_sub):
             tt = t + m * h
             tsw = tt + 0.5 * h
-            st = rhs(x, tt, tsw, cmd_o, cmd_f, c, fault, props, tg, scratch, wk, f0, aux, False)
+            st = rhs(
+                x, tt, tsw, cmd_o, cmd_f, ccv_d, c, fault, props, tg, scratch, wk, f0, aux, False
+            )
             if step % jac_every == 0:
                 for j in range(n):
                     d = 1e-7 * max(abs(x[j]), scale[j])
                     for i in range(n):
                         xs[i] = x[i]
                     xs[j] += d
-                    st |= rhs(
-                        xs, tt, tsw, cmd_o, cmd_f, c, fault, props, tg, scratch, wk, fs, aux, False
-                    )
+                    st |= rhs(xs, tt, tsw, cmd_o, cmd_f, ccv_d, c, fault, props, tg, scratch,
+                              wk, fs, aux, False)  # fmt: skip
                     for i in range(n):
                         jac[i, j] = (fs[i] - f0[i]) / d
                 for i in range(n):
@@ -256,9 +350,8 @@ def _run_one(
             _lu_solve(w, piv, k1)
             for i in range(n):
                 xs[i] = x[i] + h * k1[i]
-            st |= rhs(
-                xs, tt + h, tsw, cmd_o, cmd_f, c, fault, props, tg, scratch, wk, f1, aux, False
-            )
+            st |= rhs(xs, tt + h, tsw, cmd_o, cmd_f, ccv_d, c, fault, props, tg, scratch,
+                      wk, f1, aux, False)  # fmt: skip
             for i in range(n):
                 k2[i] = f1[i] - 2.0 * k1[i]
             _lu_solve(w, piv, k2)
@@ -286,6 +379,8 @@ def integrate_batch(
     integ0: np.ndarray,
     closed: bool,
     ctrl: np.ndarray,
+    sense: np.ndarray,
+    lag_a: np.ndarray,
     c: np.ndarray,
     faults: np.ndarray,
     props: np.ndarray,
@@ -297,6 +392,7 @@ def integrate_batch(
     scale: np.ndarray,
     out_x: np.ndarray,
     out_aux: np.ndarray,
+    out_sense: np.ndarray,
     status: np.ndarray,
 ) -> None:
     """Integrate every run of a batch; results go into the ``out_*`` arrays.
@@ -304,18 +400,25 @@ def integrate_batch(
     Parameters
     ----------
     x0 : (R, N_STATE) initial states.
-    cmds : (R, n_ticks, 2) valve commands [deg] per tick; in closed loop the controller
-        writes the commands it applies here, so the array is also an output.
+    cmds : (R, n_ticks, 3) OPOV and FPOV commands [deg] and CCV demand [fraction open;
+        NaN: on the chamber pressure] per tick; in closed loop the controller writes the
+        commands it applies here, so the array is also an output.
     refs : (R, n_ticks, 2) requests (power fraction of RPL, MR) per tick (closed loop).
     integ0 : (R, 2) initial states of the two PI integrators (closed loop).
     closed : run the 50 Hz controller instead of replaying ``cmds``.
-    ctrl : controller gains and trim map (layout in ``N_CTRL_HEAD``).
+    ctrl : controller gains, limits and trim map (layout in ``N_CTRL_HEAD``).
+    sense : (R, n_ticks, 2) what the Pc [psia] and MR sensors add to the lagged true
+        value at each tick (bias, sensor faults, noise; closed loop).
+    lag_a : (2,) the sensors' lag coefficients per tick, :math:`1 - e^{-\\Delta t/\\tau}`
+        (1: no lag).
     c, faults, props, tg : coefficients, fault rows (R, N_FAULT), thermo table and grid.
     h, n_sub : integration step [s] and steps per tick.
     ticks_per_sample : ticks per output sample.
     jac_every : steps between Jacobian updates.
     scale : (N_STATE,) magnitudes for the finite-difference increments.
     out_x, out_aux : (R, n_samples, ...) sampled states and outputs.
+    out_sense : (R, n_samples, 2) the sensed Pc and MR the controller read at each sample
+        (closed loop; untouched in open loop).
     status : (R, 2) int64, code and tick index of a failure (0 = success).
     """
     for r in prange(x0.shape[0]):
@@ -327,6 +430,8 @@ def integrate_batch(
             integ0,
             closed,
             ctrl,
+            sense,
+            lag_a,
             c,
             faults,
             props,
@@ -338,5 +443,6 @@ def integrate_batch(
             scale,
             out_x,
             out_aux,
+            out_sense,
             status,
         )

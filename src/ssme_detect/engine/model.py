@@ -8,6 +8,7 @@ for linearisation and for reference integrators such as ``scipy.integrate.solve_
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
@@ -58,7 +59,6 @@ class EngineModel:
         calibration, without recalibrating: the engine runs off the design its
         calibration assumed, as a real engine does when the model's values are wrong
         (a worn turbine, other inlet pressures, a servo's imperfections)."""
-        import math
         import operator
         from dataclasses import replace
 
@@ -150,6 +150,7 @@ class EngineModel:
             float(t),
             float(cmd[0]),
             float(cmd[1]),
+            math.nan,  # the CCV on its chamber-pressure schedule
             self.coef,
             fault_vector(faults),
             self.table.props,

@@ -8,17 +8,20 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from ssme_detect.core.errors import ConfigError, DataError, describe
 from ssme_detect.core.validate import check_positive
+from ssme_detect.engine import layout as L
 from ssme_detect.engine.channels import COMMAND_INPUTS, PAPER_OUTPUTS, SAMPLE_INTERVAL_S
 from ssme_detect.engine.faults import Fault, parse_faults
 from ssme_detect.engine.model import EngineModel
 from ssme_detect.engine.profiles import CommandHistory
 from ssme_detect.engine.sensors import SensorModel
 from ssme_detect.engine.simulate import COLUMNS, UNITS, IntegratorSettings, Scenario, simulate_batch
+from ssme_detect.engine.trim import steady_state
 
 __all__ = ["PAPER_OUTPUTS", "SSMEPlant"]
 
@@ -39,6 +42,11 @@ class SSMEPlant:
         Sensor layer; noise-free by default, so that a caller adds its own noise.
     faults
         Faults present in every run.
+    ccv
+        The CCV demand: ``"hold"`` (the default) holds it at the schedule's position for
+        the first command's steady state, as the controller does while the power it is
+        asked for stays constant (an experiment about an operating point); ``"pc"``
+        lets it follow the engine's chamber pressure, as 0.3's engine did.
     """
 
     model: EngineModel = field(default_factory=EngineModel)
@@ -47,9 +55,12 @@ class SSMEPlant:
     sensors: SensorModel = field(default_factory=SensorModel.none)
     faults: tuple[Fault, ...] = ()
     integrator: IntegratorSettings = field(default_factory=IntegratorSettings)
+    ccv: Literal["hold", "pc"] = "hold"
 
     def __post_init__(self) -> None:
         check_positive("dt", self.dt)
+        if self.ccv not in ("hold", "pc"):
+            raise ConfigError(f"ccv must be 'hold' or 'pc'; got {describe(self.ccv)}")
         bad = [o for o in self.outputs if o not in COLUMNS or o.endswith("_cmd_deg")]
         if bad or not self.outputs:
             raise ConfigError(
@@ -101,7 +112,12 @@ class SSMEPlant:
             base = np.random.SeedSequence(rng)
             seeds = [int(s.generate_state(1)[0]) for s in base.spawn(arr.shape[0])]
         scen = [
-            Scenario(CommandHistory(t, a[:, 0], a[:, 1]), self.faults, seed=s, mode="open")
+            Scenario(
+                CommandHistory(t, a[:, 0], a[:, 1], ccv_frac=self._ccv(a, n)),
+                self.faults,
+                seed=s,
+                mode="open",
+            )
             for a, s in zip(arr, seeds, strict=True)
         ]
         batch = simulate_batch(
@@ -114,3 +130,10 @@ class SSMEPlant:
         )
         y = batch.select(list(self.outputs))
         return y[0] if single else y
+
+    def _ccv(self, u: np.ndarray, n: int) -> np.ndarray | None:
+        """The CCV demand held at its steady position for the first command (or None)."""
+        if self.ccv == "pc":
+            return None
+        x0 = steady_state(self.model, float(u[0, 0]), float(u[0, 1]))
+        return np.full(n, float(x0[L.X_CCV]))

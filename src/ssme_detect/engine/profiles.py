@@ -144,12 +144,19 @@ class CommandHistory:
         Times the commands take effect, strictly increasing, starting at 0.
     opov_deg, fpov_deg
         OPOV and FPOV commands [deg], within the valve travel (0-90 deg).
+    name
+        A label for the run's metadata.
+    ccv_frac
+        The CCV position demanded [fraction open, 0-1], as a controller schedules it on
+        the power it is asked for; without it the CCV follows its schedule on the
+        engine's own chamber pressure (0.3's engine).
     """
 
     t_s: np.ndarray
     opov_deg: np.ndarray
     fpov_deg: np.ndarray
     name: str = "commands"
+    ccv_frac: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         t = _as_1d("t_s", self.t_s)
@@ -172,16 +179,40 @@ class CommandHistory:
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "opov_deg", o)
         object.__setattr__(self, "fpov_deg", f)
+        if self.ccv_frac is not None:
+            v = _as_1d("ccv_frac", self.ccv_frac)
+            if v.size != t.size:
+                raise ConfigError(
+                    f"ccv_frac must have one entry per time; got {v.size} for {t.size} times"
+                )
+            bad = (v < 0.0) | (v > 1.0)
+            if np.any(bad):
+                raise ConfigError(
+                    f"ccv_frac must be within [0, 1] (fraction open); got {v[bad][0]:g} at "
+                    f"t = {t[bad][0]:g} s"
+                )
+            object.__setattr__(self, "ccv_frac", v)
+
+    def _index(self, dt: float, n: int) -> np.ndarray:
+        t = np.arange(n) * dt
+        return np.searchsorted(self.t_s, t + 1e-9, side="right") - 1
 
     def on_grid(self, dt: float, n: int) -> np.ndarray:
         """Commands at ``t = k dt``, ``k < n``, by zero-order hold: shape ``(n, 2)``."""
-        t = np.arange(n) * dt
-        idx = np.searchsorted(self.t_s, t + 1e-9, side="right") - 1
+        idx = self._index(dt, n)
         return np.stack([self.opov_deg[idx], self.fpov_deg[idx]], axis=1)
+
+    def ccv_on_grid(self, dt: float, n: int) -> np.ndarray:
+        """The CCV demand at ``t = k dt`` (NaN throughout when the history gives none)."""
+        if self.ccv_frac is None:
+            return np.full(n, np.nan)
+        return self.ccv_frac[self._index(dt, n)]
 
     def key(self) -> tuple[object, ...]:
         """A hashable identity."""
-        return ("commands", self.t_s.tobytes(), self.opov_deg.tobytes(), self.fpov_deg.tobytes())
+        ccv = b"" if self.ccv_frac is None else self.ccv_frac.tobytes()
+        return ("commands", self.t_s.tobytes(), self.opov_deg.tobytes(), self.fpov_deg.tobytes(),
+                ccv)  # fmt: skip
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, CommandHistory) and self.key() == other.key()

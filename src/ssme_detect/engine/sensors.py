@@ -91,6 +91,29 @@ class SensorModel:
         """Plain-dictionary form (for metadata and JSON)."""
         return {"noise": dict(self.noise), "lag_s": dict(self.lag_s), "bias": dict(self.bias)}
 
+    def offset(self, t_s: np.ndarray, channel: str, faults: Sequence[Fault] = ()) -> np.ndarray:
+        """What the bias and the sensor faults add to ``channel`` at times ``t_s``.
+
+        The constant bias, plus each ``sensor-bias`` fault's value and each
+        ``sensor-drift`` fault's :math:`\\dot b\\,(t - t_0)` from its onset :math:`t_0`.
+        """
+        t = np.asarray(t_s, dtype=np.float64)
+        out = np.full(t.shape, float(self.bias.get(channel, 0.0)))
+        for f in faults:
+            if not f.is_sensor or f.channel != channel:
+                continue
+            on = t >= f.onset_s - 1e-12
+            if f.mode == "sensor-bias":
+                out[on] += f.args[0]
+            else:  # sensor-drift
+                out[on] += f.args[0] * (t[on] - f.onset_s)
+        return out
+
+    def lag_coefficient(self, channel: str, dt: float) -> float:
+        """The lag's :math:`1 - e^{-\\Delta t/\\tau}` at step ``dt`` (1: no lag)."""
+        tau = self.lag_s.get(channel)
+        return 1.0 if tau is None else 1.0 - math.exp(-dt / tau)
+
     def apply(
         self,
         t_s: np.ndarray,
@@ -125,17 +148,8 @@ class SensorModel:
             for k in range(1, len(x)):
                 y[k] = y[k - 1] + a * (x[k] - y[k - 1])
             out[:, j] = y
-        for ch, b in self.bias.items():
-            out[:, cols[ch]] += b
-        for f in faults:
-            if not f.is_sensor or f.channel is None:
-                continue
-            j = cols[f.channel]
-            on = t_s >= f.onset_s - 1e-12
-            if f.mode == "sensor-bias":
-                out[on, j] += f.args[0]
-            else:  # sensor-drift
-                out[on, j] += f.args[0] * (t_s[on] - f.onset_s)
+        for ch in {*self.bias, *(f.channel for f in faults if f.is_sensor and f.channel)}:
+            out[:, cols[ch]] += self.offset(t_s, ch, faults)
         if self.noise:
             gen = rng if rng is not None else np.random.default_rng()
             for ch, sigma in self.noise.items():

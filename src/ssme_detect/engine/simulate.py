@@ -59,6 +59,7 @@ __all__ = [
     "Scenario",
     "check_run_size",
     "nominal_commands",
+    "nominal_demands",
     "resolve_profile",
     "simulate",
     "simulate_batch",
@@ -92,10 +93,28 @@ class ControllerSettings:
 
     .. math::
         \\theta_o = \\theta_o^{ff} + k_{p,c} e_c + k_{i,c}\\!\\int e_c,\\qquad
-        \\theta_f = \\theta_f^{ff} - k_{p,r} e_r - k_{i,r}\\!\\int e_r
+        \\theta_f = \\theta_f^{ff} - k_{p,r} e_r - k_{i,r}\\!\\int e_r .
 
-    with conditional integration as anti-windup. The loops sense the true chamber
-    pressure and mixture ratio (the noise-free outputs).
+    What a flight controller has, all on by default:
+
+    * **sensed outputs** (``sensed``): the errors are formed from what the Pc and MR
+      sensors report, with their lag, bias, faults and noise (the run's
+      :class:`~ssme_detect.engine.sensors.SensorModel`), so a Pc sensor bias of
+      :math:`b` psia moves the true Pc by :math:`-b`; the run records the same readings;
+    * **limits**: each command within the valve travel and within ``authority_deg`` of
+      its feed-forward, with conditional integration at either limit;
+    * **tracking anti-windup** (``tracking_band_deg``): a command more than the band
+      beyond the valve's measured position is held at the band, and the integrator set
+      to match (back-calculation on the actuator's position), so a stuck valve cannot
+      wind the loop up to the travel stop (the default 2 deg is about twice the largest
+      gap between command and position of a nominal flight with sensor noise, so a
+      healthy valve never meets it);
+    * **CCV on the commanded power** (``ccv="command"``): the CCV's mainstage schedule
+      is evaluated at the requested power, not at the engine's chamber pressure, so a
+      fault that lowers Pc does not also close the CCV.
+
+    :meth:`legacy` is 0.3's controller (true outputs, travel limits only, CCV on the
+    chamber pressure), bit for bit.
     """
 
     dt_s: float = 0.02
@@ -103,12 +122,36 @@ class ControllerSettings:
     ki_pc: float = 250.0
     kp_mr: float = 8.0
     ki_mr: float = 100.0
+    sensed: bool = True
+    authority_deg: float = 10.0
+    tracking_band_deg: float = 2.0
+    ccv: Literal["command", "pc"] = "command"
 
     def __post_init__(self) -> None:
         check_positive("ControllerSettings.dt_s", self.dt_s)
         for n in ("kp_pc", "ki_pc", "kp_mr", "ki_mr"):
             v = check_in_range(f"ControllerSettings.{n}", getattr(self, n), 0.0, 1e6)
             object.__setattr__(self, n, v)
+        for n in ("authority_deg", "tracking_band_deg"):
+            v = getattr(self, n)
+            if not isinstance(v, int | float) or isinstance(v, bool) or not v > 0:
+                raise ConfigError(
+                    f"ControllerSettings.{n} must be a number > 0 (inf for no limit) [deg]; "
+                    f"got {describe(v)}"
+                )
+            object.__setattr__(self, n, float(v))
+        if not isinstance(self.sensed, bool):
+            raise ConfigError(f"ControllerSettings.sensed must be True or False; got "
+                              f"{describe(self.sensed)}")  # fmt: skip
+        if self.ccv not in ("command", "pc"):
+            raise ConfigError(
+                f"ControllerSettings.ccv must be 'command' or 'pc'; got {describe(self.ccv)}"
+            )
+
+    @classmethod
+    def legacy(cls) -> ControllerSettings:
+        """0.3's controller: true outputs, travel limits only, the CCV on the chamber pressure."""
+        return cls(sensed=False, authority_deg=math.inf, tracking_band_deg=math.inf, ccv="pc")
 
 
 @dataclass(frozen=True)
@@ -192,6 +235,9 @@ def _ctrl_vector(model: EngineModel, settings: ControllerSettings) -> np.ndarray
             tm.mr[0],
             tm.mr[1] - tm.mr[0],
             tm.mr.size,
+            settings.tracking_band_deg,
+            settings.authority_deg,
+            1.0 if settings.ccv == "command" else 0.0,
         ]
     )
     if head.size != N_CTRL_HEAD:  # the kernel reads the map after N_CTRL_HEAD entries
@@ -226,14 +272,21 @@ def _run_kernel(
     n_samples: int,
     controller: ControllerSettings,
     integrator: IntegratorSettings,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    sense: np.ndarray | None = None,
+    lag_a: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     n_sub = max(1, math.ceil(dt_tick / integrator.max_step_s - 1e-9))
     h = dt_tick / n_sub
     r = x0.shape[0]
     out_x = np.empty((r, n_samples, L.N_STATE))
     out_aux = np.empty((r, n_samples, L.N_AUX))
+    out_sense = np.full((r, n_samples, 2), np.nan)
     status = np.zeros((r, 2), dtype=np.int64)
     cmds = np.ascontiguousarray(cmds, dtype=np.float64).copy()
+    if sense is None:  # the true outputs (the nominal flight of a replay)
+        sense = np.zeros((r, cmds.shape[1], 2))
+    if lag_a is None:
+        lag_a = np.ones(2)
     # only the closed loop reads the gains and the trim map: an open-loop run of an
     # off-design engine (every candidate and hidden effect of the gap tools makes one)
     # need not trim it on the whole grid first
@@ -255,6 +308,8 @@ def _run_kernel(
         integ0,
         closed,
         ctrl,
+        np.ascontiguousarray(sense, dtype=np.float64),
+        np.ascontiguousarray(lag_a, dtype=np.float64),
         model.coef,
         np.ascontiguousarray(faults),
         model.table.props,
@@ -266,6 +321,7 @@ def _run_kernel(
         model.state_scale,
         out_x,
         out_aux,
+        out_sense,
         status,
     )
     bad = np.nonzero(status[:, 0])[0]
@@ -280,7 +336,7 @@ def _run_kernel(
             f"run {i} failed at t = {status[i, 1] * dt_tick:g} s: {what} (the engine left "
             "its operating envelope; check the fault severities and commands)"
         )
-    return out_x, out_aux, cmds
+    return out_x, out_aux, cmds, out_sense
 
 
 @lru_cache(maxsize=32)
@@ -296,10 +352,10 @@ def _nominal_cached(
     pw, mr = profile.at(t)
     refs = np.stack([pw / 100.0, mr], axis=1)[None]
     x0 = trim(model, float(pw[0]), float(mr[0])).state[None]
-    _, _, cmds = _run_kernel(
+    _, _, cmds, _ = _run_kernel(
         model,
         x0,
-        np.zeros((1, n_ticks, 2)),
+        np.zeros((1, n_ticks, 3)),
         refs,
         True,
         fault_vector(())[None],
@@ -322,7 +378,23 @@ def nominal_commands(
     controller: ControllerSettings | None = None,
     integrator: IntegratorSettings | None = None,
 ) -> np.ndarray:
-    """Valve commands ``(n_ticks, 2)`` the controller gives flying ``profile`` nominally."""
+    """Valve commands ``(n_ticks, 2)`` the controller gives flying ``profile`` nominally.
+
+    The nominal flight reads the true outputs (it is the noise-free reference every run
+    of a replay shares); :func:`nominal_demands` adds the CCV demand as a third column.
+    """
+    return nominal_demands(model, profile, dt_tick, n_ticks, controller, integrator)[:, :2]
+
+
+def nominal_demands(
+    model: EngineModel,
+    profile: RequestProfile,
+    dt_tick: float,
+    n_ticks: int,
+    controller: ControllerSettings | None = None,
+    integrator: IntegratorSettings | None = None,
+) -> np.ndarray:
+    """OPOV and FPOV commands [deg] and CCV demand [fraction; NaN: on Pc] ``(n_ticks, 3)``."""
     return _nominal_cached(
         model,
         profile,
@@ -489,15 +561,16 @@ def simulate_batch(
     t_tick = np.arange(n_ticks) * dt_tick
 
     r = len(scenarios)
-    cmds = np.zeros((r, n_ticks, 2))
+    cmds = np.zeros((r, n_ticks, 3))
     refs = np.zeros((r, n_ticks, 2))
     x0 = np.empty((r, L.N_STATE))
     fv = np.stack([fault_vector(s.faults) for s in scenarios])
     for i, (p, m) in enumerate(zip(profiles, modes, strict=True)):
         if isinstance(p, CommandHistory):
-            cmds[i] = p.on_grid(dt_tick, n_ticks)
+            cmds[i, :, :2] = p.on_grid(dt_tick, n_ticks)
+            cmds[i, :, 2] = p.ccv_on_grid(dt_tick, n_ticks)
         elif m == "replay":
-            cmds[i] = nominal_commands(eng, p, dt_tick, n_ticks, ctl, itg)
+            cmds[i] = nominal_demands(eng, p, dt_tick, n_ticks, ctl, itg)
         else:
             pw, mr = p.at(t_tick)
             refs[i] = np.stack([pw / 100.0, mr], axis=1)
@@ -505,30 +578,70 @@ def simulate_batch(
             continue
         x0[i] = _steady_cached(eng, float(cmds[i, 0, 0]), float(cmds[i, 0, 1]))
 
+    closed_runs = [i for i, m in enumerate(modes) if m == "closed"]
+    sense = _sensed_offsets(scenarios, closed_runs, sensors, ctl, t_tick)
+    lag_a = np.array([sensors.lag_coefficient(c, dt_tick) for c in _SENSED]) if ctl.sensed \
+        else np.ones(2)  # fmt: skip
     out_x = np.empty((r, n_samples, L.N_STATE))
     out_aux = np.empty((r, n_samples, L.N_AUX))
+    out_sense = np.full((r, n_samples, 2), np.nan)
     for closed in (False, True):
         sel = np.array([(m == "closed") == closed for m in modes])
         if not sel.any():
             continue
-        ox, oa, oc = _run_kernel(
-            eng, x0[sel], cmds[sel], refs[sel], closed, fv[sel], dt_tick, tps, n_samples, ctl, itg
-        )
-        out_x[sel], out_aux[sel], cmds[sel] = ox, oa, oc
+        args = (x0[sel], cmds[sel], refs[sel], closed, fv[sel], dt_tick, tps, n_samples)
+        ox, oa, oc, os_ = _run_kernel(eng, *args, ctl, itg, sense[sel], lag_a)
+        out_x[sel], out_aux[sel], cmds[sel], out_sense[sel] = ox, oa, oc, os_
 
     t_s = np.arange(n_samples) * dt
     truth = np.empty((r, n_samples, len(COLUMNS)))
-    truth[:, :, :2] = cmds[:, ::tps, :]
+    truth[:, :, :2] = cmds[:, ::tps, :2]
     truth[:, :, 2:] = out_aux[:, :, _AUX_INDEX]
     values = np.empty_like(truth)
     metas = []
+    sensed_cols = [COLUMNS.index(c) for c in _SENSED]
     for i, s in enumerate(scenarios):
         rng = np.random.default_rng(s.seed)
         values[i] = sensors.apply(t_s, truth[i], COLUMNS, s.faults, rng)
+        if modes[i] == "closed" and ctl.sensed:
+            # the run records what the controller read (the same lag, bias, faults, noise)
+            values[i][:, sensed_cols] = out_sense[i]
         metas.append(
             _meta(s, profiles[i], modes[i], t_tick, cmds[i], dt, duration, sensors, eng, itg)
         )
     return RunBatch(t_s, values, COLUMNS, UNITS, tuple(metas), truth)
+
+
+#: The outputs the controller's loops read.
+_SENSED = ("pc_psia", "mr")
+
+
+def _sensed_offsets(
+    scenarios: Sequence[Scenario],
+    closed_runs: Sequence[int],
+    sensors: SensorModel,
+    ctl: ControllerSettings,
+    t_tick: np.ndarray,
+) -> np.ndarray:
+    """What the Pc and MR sensors add at each control tick of each closed-loop run.
+
+    Bias and sensor faults (:meth:`SensorModel.offset`), plus white noise drawn per tick
+    from a stream of its own, a child of the scenario's seed (:class:`numpy.random.
+    SeedSequence`), so the other channels' noise is the same as in a replay of the run.
+    Zero for every run when the loops read the true outputs.
+    """
+    out = np.zeros((len(scenarios), t_tick.size, 2))
+    if not ctl.sensed:
+        return out
+    for i in closed_runs:
+        s = scenarios[i]
+        gen = np.random.default_rng(np.random.SeedSequence(s.seed).spawn(1)[0])
+        for j, ch in enumerate(_SENSED):
+            out[i, :, j] = sensors.offset(t_tick, ch, s.faults)
+            sigma = sensors.noise.get(ch, 0.0)
+            if sigma > 0:
+                out[i, :, j] += gen.normal(0.0, sigma, size=t_tick.size)
+    return out
 
 
 def simulate(
