@@ -84,6 +84,33 @@ def test_large_faults_are_caught_and_the_oracle_bounds_the_delays(tiny: dict) ->
     assert min(ratios) >= 1.0
 
 
+def test_the_decomposition_splits_the_distance_to_the_oracle(tiny: dict) -> None:  # type: ignore[type-arg]
+    """Issue 19: per loop and deficit, the oracle, the chi-square test on the exact
+    residual (a reference) and on the linked model's, each over the same binding runs."""
+    from ssme_detect.bench.detectors import REFERENCES
+    from ssme_detect.bench.report import best_detector, decomposition_table
+
+    assert set(REFERENCES) <= set(tiny["detectors"])
+    conds = tiny["oracle"]["by_condition"]
+    assert set(conds) == {f"{m}:{d:g}deg" for m in ("replay", "closed") for d in (0.1, 1.0)}
+    for name in ("chi2/oracle", "chi2/dy2"):
+        by = tiny["detectors"][name]["by_condition"]
+        assert set(by) == set(conds)
+        for k, g in by.items():
+            assert g["n"] == conds[k]["n"]  # the same runs in every column
+    # the runs of each loop add up to the loop's own group
+    for loop in ("replay", "closed"):
+        n = sum(g["n"] for k, g in conds.items() if k.startswith(loop + ":"))
+        assert n == tiny["oracle"]["by_mode"][f"stuck/{loop}"]["n"]
+    best = best_detector(tiny)
+    assert best is not None
+    assert best not in REFERENCES
+    table = decomposition_table(tiny)
+    assert "| replay:0.1deg |" in table
+    assert "`chi2/oracle`" in table
+    assert f"Best detector: `{best}`" in table
+
+
 def test_results_do_not_depend_on_the_number_of_workers(tiny: dict) -> None:  # type: ignore[type-arg]
     again = run_benchmark(TINY, n_jobs=2).to_dict()
     assert _strip(again) == _strip(tiny)

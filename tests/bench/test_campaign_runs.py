@@ -12,7 +12,13 @@ from ssme_detect.bench.campaign import (
     fault_cases,
     nominal_seeds,
 )
-from ssme_detect.bench.runs import fault_runs, nominal_runs, nominal_truth, sensor_model
+from ssme_detect.bench.runs import (
+    CONTROLLER,
+    fault_runs,
+    nominal_runs,
+    nominal_truth,
+    sensor_model,
+)
 from ssme_detect.core.errors import ConfigError
 from ssme_detect.engine.simulate import COLUMNS, Scenario, simulate_batch
 
@@ -39,6 +45,7 @@ def test_fault_free_sets_equal_simulating_each_seed(mode: str) -> None:
         [Scenario(prof, seed=int(s), mode=mode) for s in seeds],
         duration=SMALL.duration_s,
         noise=sensor_model(1.5),
+        controller=CONTROLLER,
     )
     cols = [COLUMNS.index(c) for c in ("pc_psia", "mr", "s_hpft_rpm", "s_hpot_rpm")]
     np.testing.assert_array_equal(cheap.y, full.values[:, :, cols])

@@ -23,6 +23,13 @@ designs use only fault-free data and the linked model:
     :math:`\max_i |y_i - y_{0,i}(r)|/\sigma_i > c`.
 ``cmd-vs-pos``
     :math:`\max_v |u_v - \theta_v|/\sigma_v > c`: command against measured position.
+``np/oracle``, ``chi2/oracle``
+    *References, not contenders*: the same two tests on the oracle's residual
+    :math:`y - y^{nom}` (the exact fault-free trajectory; no model error). Beside
+    ``chi2/dy2`` and the oracle they split the distance to the bound into the model's
+    error (``chi2/dy2`` against ``chi2/oracle``) and the test's design (``chi2/oracle``
+    against the oracle, which also knows the fault's signature). :data:`REFERENCES`
+    names them; they are never "the best detector".
 
 :math:`S` and :math:`\sigma_i` are the sample covariance and standard deviations of the
 source on the fault-free design runs.
@@ -47,8 +54,18 @@ from ssme_detect.detect.sprt import SPRT
 from ssme_detect.detect.threshold import NPThreshold
 from ssme_detect.residuals.generators import StateSpaceModel
 
-__all__ = ["DESIGN_POINT", "SPRT_BETA", "TESTS", "DetectorDesign", "design_detectors", "signatures"]
+__all__ = [
+    "DESIGN_POINT",
+    "REFERENCES",
+    "SPRT_BETA",
+    "TESTS",
+    "DetectorDesign",
+    "design_detectors",
+    "signatures",
+]
 
+#: Designs that read what no detector may (the exact fault-free trajectory).
+REFERENCES: tuple[str, ...] = ("np/oracle", "chi2/oracle")
 #: The tests run on every model-based source.
 TESTS: tuple[str, ...] = ("np", "chi2", "cusum", "sprt", "glr")
 #: Schedule point (power % RPL, MR) of the design signatures.
@@ -166,6 +183,9 @@ def design_detectors(
             )
     designs.append(DetectorDesign("redline", "np", "static", covs["static"]))
     designs.append(DetectorDesign("cmd-vs-pos", "np", "cmdpos", covs["cmdpos"]))
+    for name in REFERENCES:
+        test = name.split("/")[0]
+        designs.append(DetectorDesign(name, test, "oracle", covs["oracle"]))
     return designs
 
 

@@ -6,16 +6,18 @@ Every file is written atomically into the report folder: ``benchmark.md``,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ssme_detect.bench.detectors import REFERENCES
 from ssme_detect.bench.results import BenchmarkResult
 from ssme_detect.core.fileio import atomic_write, ensure_folder
 
-__all__ = ["markdown_table", "write_report"]
+__all__ = ["best_detector", "decomposition_table", "markdown_table", "write_report"]
 
 
 def _f(v: Any, fmt: str = "{:.2f}") -> str:
@@ -73,6 +75,7 @@ def markdown_table(doc: Mapping[str, Any]) -> str:
                 "-" if g is None else f"{_f(g['median_delay_s'])} ({g['missed_rate']:.0%})"
             )
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines.append(decomposition_table(doc))
     iso, sev = doc["isolation"], doc["severity"]
     lines += [
         "",
@@ -83,6 +86,74 @@ def markdown_table(doc: Mapping[str, Any]) -> str:
         "",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _stuck_missed(groups: Mapping[str, Any]) -> float:
+    n = sum(g["n"] for g in groups.values())
+    return sum(g["n"] * g["missed_rate"] for g in groups.values()) / n if n else math.inf
+
+
+def best_detector(doc: Mapping[str, Any]) -> str | None:
+    """The detector that misses the smallest share of stuck-valve runs, among those that
+    keep the false-alarm target inside their Garwood interval or below it (one whose
+    interval lies above the target buys its detections with false alarms) and are not
+    references."""
+    target = doc["settings"]["target_per_hour"]
+    names = [
+        n
+        for n, d in doc["detectors"].items()
+        if n not in REFERENCES and d["far_ci_per_hour"][0] <= target
+    ]
+    scored = [(_stuck_missed(doc["detectors"][n].get("by_condition", {})), n) for n in names]
+    scored = [x for x in scored if math.isfinite(x[0])]
+    return min(scored)[1] if scored else None
+
+
+def decomposition_table(doc: Mapping[str, Any]) -> str:
+    """Where the distance to the oracle goes, per loop and stuck-valve deficit (Markdown).
+
+    Each cell is the missed share of the stuck-valve runs that bind, and the median delay
+    over the oracle's on the runs both detect (``x1.5``). ``chi2/oracle`` is the chi-square
+    test on the exact residual :math:`y - y^{nom}`: against the oracle it measures the test's
+    design (the oracle also knows the signature), and ``chi2/dy2`` against it measures the
+    linked model's error (the same test on the model's residual).
+    """
+    dets = doc["detectors"]
+    if "chi2/oracle" not in dets or "by_condition" not in doc["oracle"]:
+        return ""
+    best = best_detector(doc)
+    cols = ["chi2/oracle", "chi2/dy2", "chi2/kalman"]
+    if best is not None and best not in cols:
+        cols.append(best)
+    cols = [c for c in cols if c in dets]
+    oc = doc["oracle"]["by_condition"]
+
+    def order(k: str) -> tuple[int, float]:
+        loop, sev = k.split(":")
+        return (0 if loop == "replay" else 1, float(sev.removesuffix("deg")))
+
+    lines = [
+        "",
+        "Where the distance to the oracle goes, per loop and stuck-valve deficit: the missed "
+        "share of the runs that bind and, after `x`, the median delay over the oracle's on the "
+        "runs both detect. `chi2/oracle` (a reference: it reads the exact fault-free "
+        "trajectory) against the oracle is the cost of the test's design; `chi2/dy2` against "
+        f"`chi2/oracle` is the cost of the linked model's error. Best detector: `{best}`.",
+        "",
+        "| loop : deficit | runs | oracle | " + " | ".join(f"`{c}`" for c in cols) + " |",
+        "|---|---|---|" + "---|" * len(cols),
+    ]
+    for k in sorted(oc, key=order):
+        cells = []
+        for c in cols:
+            g = dets[c].get("by_condition", {}).get(k)
+            ratio = None if g is None else g.get("delay_to_bound")
+            cells.append("-" if g is None else f"{g['missed_rate']:.0%} x{_f(ratio, '{:.2f}')}")
+        lines.append(
+            f"| {k} | {oc[k]['n']} | {oc[k]['missed_rate']:.0%} | " + " | ".join(cells) + " |"
+        )
+    lines.append("")
+    return "\n".join(lines)
 
 
 def _plot_roc(result: BenchmarkResult, path: Path) -> Path:

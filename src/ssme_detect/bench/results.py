@@ -28,6 +28,7 @@ class DetectorScore:
     thresholds: dict[str, float]
     by_severity: dict[str, dict[str, Any]]
     by_mode: dict[str, dict[str, Any]]
+    by_condition: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form (the JSON contract's fields first)."""
@@ -45,6 +46,7 @@ class DetectorScore:
             "thresholds": self.thresholds,
             "by_severity": self.by_severity,
             "by_mode": self.by_mode,
+            "by_condition": self.by_condition,
         }
 
 

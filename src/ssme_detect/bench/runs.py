@@ -1,9 +1,13 @@
 r"""Simulating the campaign's runs: fault-free sets cheaply, fault runs in full.
 
-The engine model is deterministic and its controller senses the true outputs, so the
-noise-free trajectory of a fault-free run depends on the profile and the loop alone: the
-noise seed changes only the sensor noise. A fault-free set of one condition is therefore
-one noise-free integration plus the sensor model applied with each seed, which is exactly
+The engine model is deterministic and the campaign's controller (:data:`CONTROLLER`)
+reads the true outputs, so the noise-free trajectory of a fault-free run depends on the
+profile and the loop alone: the noise seed changes only the sensor noise. (The engine's
+default controller reads the *sensed* outputs, so its fault-free closed-loop runs differ
+from seed to seed and would need one integration each; the campaign keeps the rest of
+that controller, its limits, tracking anti-windup and CCV on the requested power.) A
+fault-free set of one condition is therefore one noise-free integration plus the sensor
+model applied with each seed, which is exactly
 what :func:`~ssme_detect.engine.simulate_batch` produces run by run (checked in
 ``tests/bench/test_campaign_runs.py``); thousands of engine-hours cost seconds.
 
@@ -27,11 +31,18 @@ from ssme_detect.bench.campaign import BenchCase, CampaignSettings, Condition, b
 from ssme_detect.engine import parse_faults
 from ssme_detect.engine.plant import PAPER_OUTPUTS
 from ssme_detect.engine.sensors import DEFAULT_NOISE, SensorModel
-from ssme_detect.engine.simulate import COLUMNS, Mode, Scenario, simulate_batch
+from ssme_detect.engine.simulate import (
+    COLUMNS,
+    ControllerSettings,
+    Mode,
+    Scenario,
+    simulate_batch,
+)
 from ssme_detect.ssme.engine_residuals import schedule_of
 from ssme_detect.ssme.identification import INPUTS
 
 __all__ = [
+    "CONTROLLER",
     "FROZEN_BIND_DEG",
     "POSITIONS",
     "RunArrays",
@@ -50,6 +61,10 @@ _IDX = {c: i for i, c in enumerate(COLUMNS)}
 _U = [_IDX[c] for c in INPUTS]
 _Y = [_IDX[c] for c in PAPER_OUTPUTS]
 _P = [_IDX[c] for c in POSITIONS]
+
+
+#: The campaign's controller: the engine's default, reading the true outputs.
+CONTROLLER = ControllerSettings(sensed=False)
 
 
 def sensor_model(level: float) -> SensorModel:
@@ -99,6 +114,7 @@ def nominal_truth(cond: Condition, settings: CampaignSettings) -> np.ndarray:
         duration=settings.duration_s,
         dt=settings.dt,
         noise="none",
+        controller=CONTROLLER,
     )
     return np.asarray(batch.noise_free()[0])
 
@@ -151,7 +167,11 @@ def fault_runs(
             Scenario(prof, faults=parse_faults(spec), seed=c.seed, mode=cast(Mode, cond.mode))
         )
     batch = simulate_batch(
-        scen, duration=settings.duration_s, dt=dt, noise=sensor_model(cond.noise)
+        scen,
+        duration=settings.duration_s,
+        dt=dt,
+        noise=sensor_model(cond.noise),
+        controller=CONTROLLER,
     )
     truth_all = batch.noise_free()
     binds = np.empty(len(cases), dtype=np.intp)

@@ -15,6 +15,7 @@ from ssme_detect.bench.runs import sensor_model
 from ssme_detect.engine.plant import PAPER_OUTPUTS
 
 __all__ = [
+    "condition_groups",
     "finite_or_none",
     "group_summary",
     "loop_groups",
@@ -54,6 +55,15 @@ def loop_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
     for c in cases:
         if c.is_stuck:
             groups.setdefault(f"stuck/{c.condition.mode}", []).append(c.index)
+    return {k: np.array(v) for k, v in groups.items()}
+
+
+def condition_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
+    """Stuck-valve runs by loop and deficit: ``"replay:0.05deg"``, ``"closed:1deg"``, ..."""
+    groups: dict[str, list[int]] = {}
+    for c in cases:
+        if c.is_stuck:
+            groups.setdefault(f"{c.condition.mode}:{c.severity:g}deg", []).append(c.index)
     return {k: np.array(v) for k, v in groups.items()}
 
 
@@ -114,6 +124,11 @@ def score_detector(
         for k, idx in [*mode_groups(cases).items(), *loop_groups(cases).items()]
         if (g := group_summary(delay, binds, idx, oracle_delay)) is not None
     }
+    by_cond = {
+        k: g
+        for k, idx in condition_groups(cases).items()
+        if (g := group_summary(delay, binds, idx, oracle_delay)) is not None
+    }
     score = DetectorScore(
         far_per_hour=rate.per_hour,
         far_ci=(rate.lo, rate.hi),
@@ -128,5 +143,6 @@ def score_detector(
         thresholds=thresholds,
         by_severity=by_sev,
         by_mode=by_mode,
+        by_condition=by_cond,
     )
     return score, delay, curve

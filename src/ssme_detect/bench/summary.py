@@ -18,6 +18,7 @@ from ssme_detect.bench.campaign import BenchCase, CampaignSettings
 from ssme_detect.bench.metrics import detection_delays, summarise_delays
 from ssme_detect.bench.results import DetectorScore
 from ssme_detect.bench.scoring import (
+    condition_groups,
     finite_or_none,
     group_summary,
     loop_groups,
@@ -127,6 +128,11 @@ def score_oracle(
         "by_severity": {
             k: g
             for k, idx in severity_groups(cases).items()
+            if (g := group_summary(o_delay, binds, idx)) is not None
+        },
+        "by_condition": {
+            k: g
+            for k, idx in condition_groups(cases).items()
             if (g := group_summary(o_delay, binds, idx)) is not None
         },
         "median_delay_s": None if o_sum is None else o_sum.median_s,
