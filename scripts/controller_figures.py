@@ -5,7 +5,9 @@
 causes at a steady 104.5 %; the largest OPOV command and the Pc and HPFT-speed overshoot
 after the paper profile's 109 -> 90 % throttle-down with the OPOV stuck at 45 deg from
 1 s (closed loop); and the CCV's largest closing against the nominal run in a replay of
-the same fault. Noise-free runs, so every figure is exact for the code at hand.
+the same fault; and the largest change of the nominal flight's valve commands (what every
+replay replays) between the two controllers. Noise-free runs, so every figure is exact for
+the code at hand.
 """
 
 from __future__ import annotations
@@ -49,6 +51,16 @@ def main() -> int:
     print("|---" * (len(keys) + 1) + "|")
     for name, r in rows.items():
         print(f"| {name} | " + " | ".join(f"{r[k]:.4g}" for k in keys) + " |")
+    # what a replay's commands owe to the controller: its nominal flight, both ways
+    gap = 0.0
+    for profile in ("paper", "flight"):
+        runs = [
+            simulate(profile, noise="none", model=model, controller=c)
+            for c in (ControllerSettings(), ControllerSettings.legacy())
+        ]
+        for col in ("opov_cmd_deg", "fpov_cmd_deg"):
+            gap = max(gap, float(np.max(np.abs(runs[0][col] - runs[1][col]))))
+    print(f"\nlargest change of the nominal flight's valve commands (paper, flight): {gap:.2g} deg")
     return 0
 
 
