@@ -324,6 +324,11 @@ def test_step_response(tmp_path: Path) -> None:
     # opening the FPOV drives the fuel preburner harder: faster HPFTP, more fuel, lower MR
     assert fpov["s_hpft_rpm"] > 0
     assert fpov["mr"] < 0
+    # issue 19: the FPOV's effect on the HPOT speed dips and settles: no time constant
+    f = res["steps"]["fpov"]
+    assert f["monotone"]["s_hpot_rpm"] is False
+    assert f["t63_s"]["s_hpot_rpm"] is None
+    assert f["peak"]["s_hpot_rpm"] < 0
     assert res["provenance"]["config"]["command"] == "step-response"
 
 

@@ -228,7 +228,8 @@ def step_response_cmd(
                 v: {
                     "step_deg": s.step_deg,
                     "gain_per_deg": s.gain,
-                    "t63_s": s.t63_s,
+                    # null where the response is not monotone (strict JSON has no NaN)
+                    "t63_s": {k: (v if v == v else None) for k, v in s.t63_s.items()},
                     "monotone": s.monotone,
                     "peak": s.peak,
                     "peak_s": s.peak_s,
