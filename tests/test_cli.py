@@ -198,26 +198,40 @@ def test_simulate_repeated_fault(tmp_path: Path) -> None:
 
 
 def test_simulate_inputs_replay(tmp_path: Path) -> None:
-    # the nominal paper-profile commands at every 0.02 s tick, replayed open loop from a
-    # file, reproduce the replay-mode run exactly
+    # the nominal paper-profile commands and CCV demand at every 0.02 s tick, replayed open
+    # loop from a file, reproduce the replay-mode run exactly
+    from ssme_detect.engine import nominal_demands, paper_profile
+    from ssme_detect.engine.model import default_engine
+
     ticks = simulate("paper", [], noise="none", dt=0.02)
-    cmds = tmp_path / "cmds.csv"
-    pd.DataFrame(
+    dem = nominal_demands(default_engine(), paper_profile(), 0.02, len(ticks.t_s))
+    cmds, no_ccv = tmp_path / "cmds.csv", tmp_path / "no_ccv.csv"
+    table = pd.DataFrame(
         {
             "t_s": ticks.t_s,
             "opov_cmd_deg": ticks["opov_cmd_deg"],
             "fpov_cmd_deg": ticks["fpov_cmd_deg"],
+            "ccv_cmd_frac": dem[:, 2],
         }
-    ).to_csv(cmds, index=False, float_format="%.17g")
-    a, b, js = tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "a.json"
+    )
+    np.testing.assert_array_equal(table["opov_cmd_deg"], dem[:, 0])
+    table.to_csv(cmds, index=False, float_format="%.17g")
+    table.drop(columns="ccv_cmd_frac").to_csv(no_ccv, index=False, float_format="%.17g")
+    a, b, c = tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "c.csv"
+    js = tmp_path / "a.json"
     _ok(["simulate", "--inputs", str(cmds), "--noise", "none", "--out", str(a), "--json", str(js)])
     _ok(["simulate", "--profile", "paper", "--noise", "none", "--out", str(b)])
-    dfa, dfb = pd.read_csv(a), pd.read_csv(b)
+    _ok(["simulate", "--inputs", str(no_ccv), "--noise", "none", "--out", str(c)])
+    dfa, dfb, dfc = pd.read_csv(a), pd.read_csv(b), pd.read_csv(c)
     assert len(dfa) == 200
     pd.testing.assert_frame_equal(dfa, dfb)
     meta = _strict_json(js)["meta"]
     assert meta["mode"] == "open"
     assert meta["profile"] == "cmds.csv"
+    # without the demand the CCV follows its schedule on the engine's own Pc, which lags
+    # the requested power in the throttle transient: the same valves, another CCV
+    np.testing.assert_array_equal(dfc["opov_pos_deg"], dfa["opov_pos_deg"])
+    assert not np.array_equal(dfc["ccv_pos_frac"], dfa["ccv_pos_frac"])
 
 
 @pytest.mark.parametrize(

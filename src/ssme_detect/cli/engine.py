@@ -98,7 +98,10 @@ def simulate(
     duration: Annotated[float | None, typer.Option(help="Run length [s].")] = None,
     dt: Annotated[float, typer.Option(help="Sample interval [s].")] = SAMPLE_INTERVAL_S,
     inputs: Annotated[
-        Path | None, typer.Option(help="CSV of t_s, opov_cmd_deg, fpov_cmd_deg to replay.")
+        Path | None,
+        typer.Option(
+            help="CSV of t_s, opov_cmd_deg, fpov_cmd_deg (and optionally ccv_cmd_frac) to replay."
+        ),
     ] = None,
     noise: Annotated[str, typer.Option(help="none | default")] = "default",
     mode: Annotated[str | None, typer.Option(help="replay | closed (request profiles)")] = None,

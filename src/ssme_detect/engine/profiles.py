@@ -40,7 +40,8 @@ def _as_1d(name: str, v: object) -> np.ndarray:
     if a.ndim != 1 or a.size == 0:
         raise ConfigError(f"{name} must be a non-empty 1-D sequence; got shape {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ConfigError(f"{name} must be finite; got {a.tolist()}")
+        i = int(np.flatnonzero(~np.isfinite(a))[0])
+        raise ConfigError(f"{name} must be finite; got {a[i]} at entry {i} of {a.size}")
     return a
 
 
@@ -224,6 +225,10 @@ class CommandHistory:
     def from_csv(cls, path: str | Path) -> CommandHistory:
         """Read ``t_s, opov_cmd_deg, fpov_cmd_deg`` columns from a CSV file.
 
+        An optional ``ccv_cmd_frac`` column gives the CCV demand [fraction open] at each
+        time, as a controller scheduled it on the requested power; without it the CCV
+        follows its schedule on the engine's own chamber pressure (see ``ccv_frac``).
+
         Raises
         ------
         DataError
@@ -253,7 +258,15 @@ class CommandHistory:
             raise DataError(
                 f"inputs file {str(p)!r} has non-numeric values in {list(need)}"
             ) from None
+        ccv = None
+        if "ccv_cmd_frac" in df.columns:
+            try:
+                ccv = pd.to_numeric(df["ccv_cmd_frac"], errors="raise").to_numpy(float)
+            except (ValueError, TypeError):
+                raise DataError(
+                    f"inputs file {str(p)!r} has non-numeric values in column 'ccv_cmd_frac'"
+                ) from None
         try:
-            return cls(arrays[0], arrays[1], arrays[2], name=p.name)
+            return cls(arrays[0], arrays[1], arrays[2], name=p.name, ccv_frac=ccv)
         except ConfigError as exc:
             raise DataError(f"inputs file {str(p)!r}: {exc}") from None
