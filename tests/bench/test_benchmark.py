@@ -93,22 +93,38 @@ def test_the_decomposition_splits_the_distance_to_the_oracle(tiny: dict) -> None
     assert set(REFERENCES) <= set(tiny["detectors"])
     conds = tiny["oracle"]["by_condition"]
     assert set(conds) == {f"{m}:{d:g}deg" for m in ("replay", "closed") for d in (0.1, 1.0)}
-    for name in ("chi2/oracle", "chi2/dy2"):
-        by = tiny["detectors"][name]["by_condition"]
-        assert set(by) == set(conds)
-        for k, g in by.items():
-            assert g["n"] == conds[k]["n"]  # the same runs in every column
-    # the runs of each loop add up to the loop's own group
+    profs = tiny["oracle"]["by_profile"]
+    assert set(profs) == {f"{m}:{p}" for m in ("replay", "closed") for p in TINY.profiles}
+    for name in ("chi2/oracle", "cusum/oracle", "glr/oracle", "chi2/dy2"):
+        for key, ref in (("by_condition", conds), ("by_profile", profs)):
+            by = tiny["detectors"][name][key]
+            assert set(by) == set(ref)
+            for k, g in by.items():
+                assert g["n"] == ref[k]["n"]  # the same runs in every column
+    # the runs of each loop add up to the loop's own group, by deficit and by profile
     for loop in ("replay", "closed"):
-        n = sum(g["n"] for k, g in conds.items() if k.startswith(loop + ":"))
-        assert n == tiny["oracle"]["by_mode"][f"stuck/{loop}"]["n"]
+        want = tiny["oracle"]["by_mode"][f"stuck/{loop}"]["n"]
+        for groups in (conds, profs):
+            assert sum(g["n"] for k, g in groups.items() if k.startswith(loop + ":")) == want
+    # a reference that knows the exact trajectory but not the signature's course does
+    # not detect more than the oracle, which knows both (over the loop's runs: the
+    # oracle is the bound at the same false-alarm rate)
+    for loop in ("replay", "closed"):
+        o = tiny["oracle"]["by_mode"][f"stuck/{loop}"]["missed_rate"]
+        for name in ("cusum/oracle", "glr/oracle"):
+            assert tiny["detectors"][name]["by_mode"][f"stuck/{loop}"]["missed_rate"] >= o
     best = best_detector(tiny)
     assert best is not None
     assert best not in REFERENCES
     table = decomposition_table(tiny)
     assert "| replay:0.1deg |" in table
     assert "`chi2/oracle`" in table
+    assert "`cusum/oracle`" in table
     assert f"Best detector: `{best}`" in table
+    by_profile = decomposition_table(tiny, by="profile")
+    assert f"| replay:{TINY.profiles[0]} |" in by_profile
+    with pytest.raises(ConfigError, match="by must be 'condition' or 'profile'; got 'mode'"):
+        decomposition_table(tiny, by="mode")
 
 
 def test_results_do_not_depend_on_the_number_of_workers(tiny: dict) -> None:  # type: ignore[type-arg]

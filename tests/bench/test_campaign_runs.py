@@ -104,3 +104,30 @@ def test_profiles_and_bad_settings() -> None:
         CampaignSettings(profiles=("paper", "paper"))
     with pytest.raises(ConfigError, match="burn_in_s must be"):
         CampaignSettings(burn_in_s=-1.0)
+
+
+def test_design_deficits_one_or_several() -> None:
+    assert CampaignSettings(design_deficit_deg=0.5).design_deficit_deg == (0.5,)
+    assert CampaignSettings().design_deficits == (0.05, 0.2, 1.0)
+    for bad in (0.0, -1.0, (), (0.1, 0.1), (0.1, float("nan")), "1", True):
+        with pytest.raises(ConfigError, match="design_deficit_deg must be a positive number"):
+            CampaignSettings(design_deficit_deg=bad)  # type: ignore[arg-type]
+
+
+def test_a_bank_holds_a_member_per_valve_and_deficit() -> None:
+    from ssme_detect.bench.detectors import _tests_on
+
+    cov = np.eye(2)
+    g = np.broadcast_to(np.array([[1.0, 0.0], [0.0, 2.0]]), (5, 2, 2)).copy()
+    one, many = (_tests_on("x", ("cusum", "glr"), cov, g, d) for d in ((1.0,), (0.1, 1.0)))
+    assert one[0].members == ("opov", "fpov")
+    assert one[1].members == ()
+    assert many[0].members == ("opov@0.1deg", "fpov@0.1deg", "opov@1deg", "fpov@1deg")
+    # nu_{v,d} = delta_d * mean signature of valve v
+    np.testing.assert_allclose(many[0].shifts[1], [0.0, 0.2])
+    np.testing.assert_allclose(many[0].shifts[2], [1.0, 0.0])
+    bank = many[0].build(5.0)
+    r = np.zeros((1, 3, 2))
+    r[0, :, 1] = 50.0  # a big fpov shift: a fpov member fires first
+    res = bank.run(r)
+    assert res.alarm[0].any()

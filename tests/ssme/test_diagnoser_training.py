@@ -83,9 +83,14 @@ def test_stuck_valves_at_unseen_angles_on_two_other_profiles(trained, linked_mod
             for i, lab in zip(ev.evidence.records, ev.labels, strict=True)
         ]
         assert np.mean(in_set) >= 0.85  # measured 0.95-0.975; binomial se ~0.03 on 40
-        # the severity level of the diagnosed valve (the paper's structure)
+        # the severity level of the diagnosed valve (the paper's structure); an unknown
+        # window is sized as the mode network's nearest mode
+        named = [
+            c if c is not None else component_of(str(answers[int(i)].nearest))
+            for c, i in zip(comp, ev.evidence.records, strict=True)
+        ]
         err = []
-        for row, (c, mag) in enumerate(zip(comp, ev.magnitudes, strict=True)):
+        for row, (c, mag) in enumerate(zip(named, ev.magnitudes, strict=True)):
             s, _, _ = diag.severity_of(ev.evidence.take(np.array([row])), f"{c}-stuck")
             err.append(abs(s[0] - mag))
         assert np.mean(err) <= 0.5

@@ -179,7 +179,13 @@ class CampaignSettings:
     nominal_hours
         Engine-hours of fault-free running in each of the calibration and counting sets.
     design_deficit_deg
-        Valve deficit [deg] the CUSUM and SPRT are designed to detect.
+        Valve deficit [deg] the CUSUM and SPRT are designed to detect, or several: the
+        banks then hold one member per valve and deficit (a multi-chart CUSUM, whose
+        members share the threshold in log-likelihood units). A float is kept as a
+        1-tuple. The default spans the campaign's deficits: a CUSUM designed for 1 deg
+        has a negative drift on a 0.05-0.2 deg deficit and never finds it (quick
+        campaign, seed 0: 54 % of the replayed stuck valves missed by ``cusum/dy2`` with
+        1 deg alone, 26 % with these three; docs/benchmark.md).
     glr_window
         Candidate onsets of the GLR.
     n_isolation
@@ -202,7 +208,7 @@ class CampaignSettings:
     burn_in_s: float = 0.4
     target_per_hour: float = 1.0
     nominal_hours: float = 10.0
-    design_deficit_deg: float = 1.0
+    design_deficit_deg: float | tuple[float, ...] = (0.05, 0.2, 1.0)
     glr_window: int = 25
     n_isolation: int = 40
     seed: int = 0
@@ -249,13 +255,19 @@ class CampaignSettings:
                 f"onset_range_s must lie in (burn_in_s, duration_s) = ({self.burn_in_s:g}, "
                 f"{self.duration_s:g}); got {self.onset_range_s}"
             )
-        for name in ("dt", "horizon_s", "target_per_hour", "nominal_hours", "design_deficit_deg"):
+        for name in ("dt", "horizon_s", "target_per_hour", "nominal_hours"):
             check_positive(name, getattr(self, name))
+        object.__setattr__(self, "design_deficit_deg", _deficits(self.design_deficit_deg))
         if self.nominal_hours * self.target_per_hour < 3:
             raise ConfigError(
                 f"nominal_hours * target_per_hour must be >= 3 (expected false alarms in each "
                 f"nominal set); got {self.nominal_hours:g} h at {self.target_per_hour:g}/h"
             )
+
+    @property
+    def design_deficits(self) -> tuple[float, ...]:
+        """``design_deficit_deg`` as a tuple."""
+        return _deficits(self.design_deficit_deg)
 
     @classmethod
     def quick(cls, seed: int = 0) -> CampaignSettings:
@@ -345,3 +357,17 @@ def nominal_seeds(settings: CampaignSettings, which: str, condition: int) -> np.
 
 def _seed_base(settings: CampaignSettings) -> int:
     return 1_000_003 * (settings.seed + 1)
+
+
+def _deficits(v: object) -> tuple[float, ...]:
+    vals = v if isinstance(v, tuple | list) else (v,)
+    ok = bool(vals) and all(
+        isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+        for x in vals
+    )
+    if not ok or len(set(vals)) != len(vals):
+        raise ConfigError(
+            "design_deficit_deg must be a positive number or distinct positive numbers; got "
+            f"{describe(v)}"
+        )
+    return tuple(float(x) for x in vals)

@@ -23,13 +23,16 @@ designs use only fault-free data and the linked model:
     :math:`\max_i |y_i - y_{0,i}(r)|/\sigma_i > c`.
 ``cmd-vs-pos``
     :math:`\max_v |u_v - \theta_v|/\sigma_v > c`: command against measured position.
-``np/oracle``, ``chi2/oracle``
-    *References, not contenders*: the same two tests on the oracle's residual
-    :math:`y - y^{nom}` (the exact fault-free trajectory; no model error). Beside
-    ``chi2/dy2`` and the oracle they split the distance to the bound into the model's
-    error (``chi2/dy2`` against ``chi2/oracle``) and the test's design (``chi2/oracle``
-    against the oracle, which also knows the fault's signature). :data:`REFERENCES`
-    names them; they are never "the best detector".
+``np/oracle``, ``chi2/oracle``, ``cusum/oracle``, ``glr/oracle``
+    *References, not contenders*: the same tests on the oracle's residual
+    :math:`y - y^{nom}` (the exact fault-free trajectory; no model error), the CUSUM
+    bank and the GLR with the ``dy2`` designs (on that residual a valve's trace is the
+    model's own response to it, the state-space model's input signature). Beside the
+    model-based tests and the oracle they split the distance to the bound into the
+    model's error (``<test>/dy2`` against ``<test>/oracle``) and the test's design
+    (``<test>/oracle`` against the oracle, which also knows the fault's signature along
+    the run and when it starts). :data:`REFERENCES` names them; they are never "the
+    best detector".
 
 :math:`S` and :math:`\sigma_i` are the sample covariance and standard deviations of the
 source on the fault-free design runs.
@@ -65,7 +68,7 @@ __all__ = [
 ]
 
 #: Designs that read what no detector may (the exact fault-free trajectory).
-REFERENCES: tuple[str, ...] = ("np/oracle", "chi2/oracle")
+REFERENCES: tuple[str, ...] = ("np/oracle", "chi2/oracle", "cusum/oracle", "glr/oracle")
 #: The tests run on every model-based source.
 TESTS: tuple[str, ...] = ("np", "chi2", "cusum", "sprt", "glr")
 #: Schedule point (power % RPL, MR) of the design signatures.
@@ -90,9 +93,12 @@ class DetectorDesign:
     cov
         Fault-free covariance of the source.
     shifts
-        Design shifts (one per valve) of the CUSUM and SPRT banks.
+        Design shifts of the CUSUM and SPRT banks (one per valve and design deficit).
     signature
         GLR signature ``(window, p, 2)``.
+    members
+        A name per shift (``"opov"``, or ``"opov@0.1deg"`` with several deficits); the
+        valves' names by default.
     """
 
     name: str
@@ -101,6 +107,7 @@ class DetectorDesign:
     cov: np.ndarray
     shifts: tuple[np.ndarray, ...] = ()
     signature: np.ndarray | None = None
+    members: tuple[str, ...] = ()
 
     def build(self, threshold: float, *, restart: bool = True) -> SequentialDetector:
         """The detector with ``threshold`` (its statistic's units)."""
@@ -112,13 +119,13 @@ class DetectorDesign:
             members: list[SequentialDetector] = [
                 CUSUM(GaussianShift(nu, self.cov), h, two_sided=True) for nu in self.shifts
             ]
-            return DetectorBank(members, names=_VALVES, restart=restart)
+            return DetectorBank(members, names=self.members or _VALVES, restart=restart)
         if self.test == "sprt":
             members = [
                 SPRT(GaussianShift(nu, self.cov), 1e-3, SPRT_BETA, two_sided=True, upper=h)
                 for nu in self.shifts
             ]
-            return DetectorBank(members, names=_VALVES, restart=restart)
+            return DetectorBank(members, names=self.members or _VALVES, restart=restart)
         if self.test == "glr":
             if self.signature is None:
                 raise ConfigError(f"{self.name}: a GLR design needs a signature; got None")
@@ -160,33 +167,49 @@ def design_detectors(
     models: SourceModels,
     *,
     window: int,
-    design_deficit_deg: float,
+    design_deficit_deg: float | tuple[float, ...],
 ) -> list[DetectorDesign]:
-    """Every benchmarked design from fault-free sources ``{source: (R, N, p)}``."""
+    r"""Every benchmarked design from fault-free sources ``{source: (R, N, p)}``.
+
+    With several ``design_deficit_deg`` the CUSUM and SPRT banks hold a member per valve
+    and deficit :math:`\delta_d`, shift :math:`\nu_{v,d} = \delta_d \bar G_v`.
+    """
+    deficits = (
+        tuple(design_deficit_deg)
+        if isinstance(design_deficit_deg, tuple | list)
+        else (design_deficit_deg,)
+    )
     covs = {name: _cov(arr) for name, arr in fault_free.items()}
     sigs = signatures(models, window)
     designs: list[DetectorDesign] = []
     for src in MODEL_SOURCES:
-        cov = covs[src]
-        g = sigs[src]
-        shifts = tuple(design_deficit_deg * g[:, :, j].mean(axis=0) for j in range(g.shape[2]))
-        for test in TESTS:
-            designs.append(
-                DetectorDesign(
-                    f"{test}/{src}",
-                    test,
-                    src,
-                    cov,
-                    shifts if test in ("cusum", "sprt") else (),
-                    g if test == "glr" else None,
-                )
-            )
+        designs += _tests_on(src, TESTS, covs[src], sigs[src], deficits)
     designs.append(DetectorDesign("redline", "np", "static", covs["static"]))
     designs.append(DetectorDesign("cmd-vs-pos", "np", "cmdpos", covs["cmdpos"]))
-    for name in REFERENCES:
-        test = name.split("/")[0]
-        designs.append(DetectorDesign(name, test, "oracle", covs["oracle"]))
+    tests = tuple(name.split("/")[0] for name in REFERENCES)
+    designs += _tests_on("oracle", tests, covs["oracle"], sigs["dy2"], deficits)
     return designs
+
+
+def _tests_on(
+    src: str, tests: tuple[str, ...], cov: np.ndarray, g: np.ndarray, deficits: tuple[float, ...]
+) -> list[DetectorDesign]:
+    mean = [g[:, :, j].mean(axis=0) for j in range(g.shape[2])]
+    shifts = tuple(d * m for d in deficits for m in mean)
+    names = tuple(v if len(deficits) == 1 else f"{v}@{d:g}deg" for d in deficits for v in _VALVES)
+    bank = ("cusum", "sprt")
+    return [
+        DetectorDesign(
+            f"{test}/{src}",
+            test,
+            src,
+            cov,
+            shifts if test in bank else (),
+            g if test == "glr" else None,
+            names if test in bank else (),
+        )
+        for test in tests
+    ]
 
 
 def _cov(arr: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ import numpy as np
 
 from ssme_detect.bench.detectors import REFERENCES
 from ssme_detect.bench.results import BenchmarkResult
+from ssme_detect.core.errors import ConfigError
 from ssme_detect.core.fileio import atomic_write, ensure_folder
 
 __all__ = ["best_detector", "decomposition_table", "markdown_table", "write_report"]
@@ -76,6 +77,7 @@ def markdown_table(doc: Mapping[str, Any]) -> str:
             )
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines.append(decomposition_table(doc))
+    lines.append(decomposition_table(doc, by="profile"))
     iso, sev = doc["isolation"], doc["severity"]
     lines += [
         "",
@@ -109,44 +111,54 @@ def best_detector(doc: Mapping[str, Any]) -> str | None:
     return min(scored)[1] if scored else None
 
 
-def decomposition_table(doc: Mapping[str, Any]) -> str:
-    """Where the distance to the oracle goes, per loop and stuck-valve deficit (Markdown).
+def decomposition_table(doc: Mapping[str, Any], by: str = "condition") -> str:
+    """Where the distance to the oracle goes, per group of stuck-valve runs (Markdown).
 
-    Each cell is the missed share of the stuck-valve runs that bind, and the median delay
-    over the oracle's on the runs both detect (``x1.5``). ``chi2/oracle`` is the chi-square
-    test on the exact residual :math:`y - y^{nom}`: against the oracle it measures the test's
-    design (the oracle also knows the signature), and ``chi2/dy2`` against it measures the
-    linked model's error (the same test on the model's residual).
+    ``by="condition"`` groups by loop and deficit, ``by="profile"`` by loop and profile
+    (the steady holds against the transients). Each cell is the missed share of the
+    stuck-valve runs that bind, and the median delay over the oracle's on the runs both
+    detect (``x1.5``). A ``<test>/oracle`` column is that test on the exact residual
+    :math:`y - y^{nom}`: against the oracle it measures the test's design (the oracle
+    also knows the signature along the run and its onset), and ``<test>/dy2`` against
+    it measures the linked model's error (the same test on the model's residual).
     """
+    if by not in ("condition", "profile"):
+        raise ConfigError(f"by must be 'condition' or 'profile'; got {by!r}")
+    key = f"by_{by}"
     dets = doc["detectors"]
-    if "chi2/oracle" not in dets or "by_condition" not in doc["oracle"]:
+    if "chi2/oracle" not in dets or key not in doc["oracle"]:
         return ""
     best = best_detector(doc)
-    cols = ["chi2/oracle", "chi2/dy2", "chi2/kalman"]
+    cols = ["cusum/oracle", "cusum/dy2", "chi2/oracle", "chi2/dy2", "chi2/kalman"]
     if best is not None and best not in cols:
         cols.append(best)
     cols = [c for c in cols if c in dets]
-    oc = doc["oracle"]["by_condition"]
+    oc = doc["oracle"][key]
 
-    def order(k: str) -> tuple[int, float]:
-        loop, sev = k.split(":")
-        return (0 if loop == "replay" else 1, float(sev.removesuffix("deg")))
+    def order(k: str) -> tuple[int, float, str]:
+        loop, rest = k.split(":", 1)
+        head = 0 if loop == "replay" else 1
+        if by == "condition":
+            return (head, float(rest.removesuffix("deg")), "")
+        return (head, 0.0, rest)
 
+    what = "deficit" if by == "condition" else "profile"
     lines = [
         "",
-        "Where the distance to the oracle goes, per loop and stuck-valve deficit: the missed "
-        "share of the runs that bind and, after `x`, the median delay over the oracle's on the "
-        "runs both detect. `chi2/oracle` (a reference: it reads the exact fault-free "
-        "trajectory) against the oracle is the cost of the test's design; `chi2/dy2` against "
-        f"`chi2/oracle` is the cost of the linked model's error. Best detector: `{best}`.",
+        f"Where the distance to the oracle goes, per loop and {what}: the missed share of "
+        "the stuck-valve runs that bind and, after `x`, the median delay over the oracle's "
+        "on the runs both detect. A `<test>/oracle` column (a reference: it reads the exact "
+        "fault-free trajectory) against the oracle is the cost of the test's design; "
+        "`<test>/dy2` against `<test>/oracle` is the cost of the linked model's error. "
+        f"Best detector: `{best}`.",
         "",
-        "| loop : deficit | runs | oracle | " + " | ".join(f"`{c}`" for c in cols) + " |",
+        f"| loop : {what} | runs | oracle | " + " | ".join(f"`{c}`" for c in cols) + " |",
         "|---|---|---|" + "---|" * len(cols),
     ]
     for k in sorted(oc, key=order):
         cells = []
         for c in cols:
-            g = dets[c].get("by_condition", {}).get(k)
+            g = dets[c].get(key, {}).get(k)
             ratio = None if g is None else g.get("delay_to_bound")
             cells.append("-" if g is None else f"{g['missed_rate']:.0%} x{_f(ratio, '{:.2f}')}")
         lines.append(

@@ -29,6 +29,7 @@ class DetectorScore:
     by_severity: dict[str, dict[str, Any]]
     by_mode: dict[str, dict[str, Any]]
     by_condition: dict[str, dict[str, Any]] = field(default_factory=dict)
+    by_profile: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form (the JSON contract's fields first)."""
@@ -47,6 +48,7 @@ class DetectorScore:
             "by_severity": self.by_severity,
             "by_mode": self.by_mode,
             "by_condition": self.by_condition,
+            "by_profile": self.by_profile,
         }
 
 

@@ -21,8 +21,10 @@ __all__ = [
     "loop_groups",
     "mode_groups",
     "noise_variance",
+    "profile_groups",
     "score_detector",
     "severity_groups",
+    "summaries",
 ]
 
 
@@ -65,6 +67,25 @@ def condition_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
         if c.is_stuck:
             groups.setdefault(f"{c.condition.mode}:{c.severity:g}deg", []).append(c.index)
     return {k: np.array(v) for k, v in groups.items()}
+
+
+def profile_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
+    """Stuck-valve runs by loop and profile: ``"replay:paper"``, ``"closed:steady-100"``, ..."""
+    groups: dict[str, list[int]] = {}
+    for c in cases:
+        if c.is_stuck:
+            groups.setdefault(f"{c.condition.mode}:{c.condition.profile}", []).append(c.index)
+    return {k: np.array(v) for k, v in groups.items()}
+
+
+def summaries(
+    groups: dict[str, np.ndarray],
+    delay: np.ndarray,
+    binds: np.ndarray,
+    oracle: np.ndarray | None = None,
+) -> dict[str, dict[str, Any]]:
+    """:func:`group_summary` of every group that has a binding run."""
+    return {k: g for k, idx in groups.items() if (g := group_summary(delay, binds, idx, oracle))}
 
 
 def group_summary(
@@ -114,21 +135,11 @@ def score_detector(
     both = binds & np.isfinite(delay) & np.isfinite(oracle_delay)
     bound = float(np.median(oracle_delay[both])) if both.any() else math.nan
     ratio = float(np.median(delay[both])) / bound if both.any() and bound > 0 else math.nan
-    by_sev = {
-        k: g
-        for k, idx in severity_groups(cases).items()
-        if (g := group_summary(delay, binds, idx, oracle_delay)) is not None
-    }
-    by_mode = {
-        k: g
-        for k, idx in [*mode_groups(cases).items(), *loop_groups(cases).items()]
-        if (g := group_summary(delay, binds, idx, oracle_delay)) is not None
-    }
-    by_cond = {
-        k: g
-        for k, idx in condition_groups(cases).items()
-        if (g := group_summary(delay, binds, idx, oracle_delay)) is not None
-    }
+    modes = {**mode_groups(cases), **loop_groups(cases)}
+    by_sev = summaries(severity_groups(cases), delay, binds, oracle_delay)
+    by_mode = summaries(modes, delay, binds, oracle_delay)
+    by_cond = summaries(condition_groups(cases), delay, binds, oracle_delay)
+    by_prof = summaries(profile_groups(cases), delay, binds, oracle_delay)
     score = DetectorScore(
         far_per_hour=rate.per_hour,
         far_ci=(rate.lo, rate.hi),
@@ -144,5 +155,6 @@ def score_detector(
         by_severity=by_sev,
         by_mode=by_mode,
         by_condition=by_cond,
+        by_profile=by_prof,
     )
     return score, delay, curve

@@ -163,7 +163,7 @@ def design_detectors_per_level(
             pooled,
             models[level],
             window=settings.glr_window,
-            design_deficit_deg=settings.design_deficit_deg,
+            design_deficit_deg=settings.design_deficits,
         )
     return LevelDesigns(models=models, designs=designs, kalman_q=kalman_q)
 

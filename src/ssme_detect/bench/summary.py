@@ -20,11 +20,12 @@ from ssme_detect.bench.results import DetectorScore
 from ssme_detect.bench.scoring import (
     condition_groups,
     finite_or_none,
-    group_summary,
     loop_groups,
     mode_groups,
+    profile_groups,
     score_detector,
     severity_groups,
+    summaries,
 )
 from ssme_detect.bench.tasks import ConditionRuns, EvaluationPart
 
@@ -120,21 +121,10 @@ def score_oracle(
     binds = bind >= 0
     o_sum = summarise_delays(o_delay[binds]) if binds.any() else None
     summary = {
-        "by_mode": {
-            k: g
-            for k, idx in [*mode_groups(cases).items(), *loop_groups(cases).items()]
-            if (g := group_summary(o_delay, binds, idx)) is not None
-        },
-        "by_severity": {
-            k: g
-            for k, idx in severity_groups(cases).items()
-            if (g := group_summary(o_delay, binds, idx)) is not None
-        },
-        "by_condition": {
-            k: g
-            for k, idx in condition_groups(cases).items()
-            if (g := group_summary(o_delay, binds, idx)) is not None
-        },
+        "by_mode": summaries({**mode_groups(cases), **loop_groups(cases)}, o_delay, binds),
+        "by_severity": summaries(severity_groups(cases), o_delay, binds),
+        "by_condition": summaries(condition_groups(cases), o_delay, binds),
+        "by_profile": summaries(profile_groups(cases), o_delay, binds),
         "median_delay_s": None if o_sum is None else o_sum.median_s,
         "p95_delay_s": None if o_sum is None else o_sum.p95_s,
         "missed_rate": None if o_sum is None else o_sum.missed_rate,
