@@ -44,7 +44,7 @@ def tiny() -> dict:  # type: ignore[type-arg]
 def test_every_detector_reports_the_contract(tiny: dict) -> None:  # type: ignore[type-arg]
     names = set(tiny["detectors"])
     for test in ("np", "chi2", "cusum", "sprt", "glr"):
-        for src in ("dy1", "dy2", "kalman"):
+        for src in ("dy1", "dy2", "kalman", "dy2c"):
             assert f"{test}/{src}" in names
     assert {"redline", "cmd-vs-pos"} <= names
     for d in tiny["detectors"].values():

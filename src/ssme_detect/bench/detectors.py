@@ -159,6 +159,11 @@ def signatures(models: SourceModels, window: int) -> dict[str, np.ndarray]:
         y[0, :run_in] = y0
         g[:, :, j] = models.kalman.run(cmd, y, sched).innovations[0, run_in:]
     out["kalman"] = g
+    if models.conditional is not None:
+        # dy2's signature whitened in the design point's steady cell
+        at = np.concatenate([r, np.zeros_like(r)])
+        white = models.conditional.whitened(np.swapaxes(out["dy2"], 1, 2), at)
+        out["dy2c"] = np.swapaxes(white, 1, 2)
     return out
 
 
@@ -183,7 +188,8 @@ def design_detectors(
     sigs = signatures(models, window)
     designs: list[DetectorDesign] = []
     for src in MODEL_SOURCES:
-        designs += _tests_on(src, TESTS, covs[src], sigs[src], deficits)
+        if src in covs:
+            designs += _tests_on(src, TESTS, covs[src], sigs[src], deficits)
     designs.append(DetectorDesign("redline", "np", "static", covs["static"]))
     designs.append(DetectorDesign("cmd-vs-pos", "np", "cmdpos", covs["cmdpos"]))
     tests = tuple(name.split("/")[0] for name in REFERENCES)

@@ -174,8 +174,8 @@ def _plot_roc(result: BenchmarkResult, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True, constrained_layout=True)
-    groups = (("dy1", "dy1"), ("dy2", "dy2"), ("kalman", "kalman + baselines"))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.2), sharey=True, constrained_layout=True)
+    groups = (("dy1", "dy1"), ("dy2", "dy2"), ("dy2c", "dy2c"), ("kalman", "kalman + baselines"))
     for ax, (src, title) in zip(axes, groups, strict=True):
         for name, curve in result.roc_curves.items():
             base = name in ("redline", "cmd-vs-pos")

@@ -15,6 +15,13 @@ For each run (:class:`~ssme_detect.bench.runs.RunArrays`):
 ``cmdpos``
     Valve command minus measured position, per valve (the real engine measures valve
     positions).
+``dy2c``
+    ``dy2`` whitened by the bias and covariance of its own cell of the operating
+    condition (:class:`~ssme_detect.detect.conditional.ConditionalStats`): the requested
+    power in 5 % bins and whether it fell, held or rose over the last
+    :data:`RATE_MEMORY_S` (:data:`CONDITION_EDGES`), learnt on the fault-free design
+    runs. Where the model fits (the steady holds) the tests see the sensor noise alone;
+    in the transients they see the model's error as noise.
 ``oracle``
     The measurement minus the noise-free fault-free trajectory, :math:`y - y^{nom}`:
     exactly the fault's effect plus white sensor noise. Only the oracle may use it.
@@ -31,6 +38,7 @@ import numpy as np
 
 from ssme_detect.bench.runs import RunArrays
 from ssme_detect.core.errors import ConfigError
+from ssme_detect.detect.conditional import ConditionalStats, condition_features
 from ssme_detect.detect.kalman_scheduled import ScheduledKalman
 from ssme_detect.engine.plant import PAPER_OUTPUTS
 from ssme_detect.engine.sensors import DEFAULT_NOISE
@@ -38,25 +46,63 @@ from ssme_detect.ident.linked import LinkedModel
 from ssme_detect.residuals.generators import StateSpaceModel, StateVariableFilter
 
 __all__ = [
+    "CONDITION_EDGES",
     "KALMAN_Q_GRID",
     "MODEL_SOURCES",
+    "RATE_MEMORY_S",
     "SourceModels",
+    "conditions",
+    "fit_conditional",
     "fit_kalman",
     "residual_sources",
 ]
 
 #: The residual sources the model-based tests run on.
-MODEL_SOURCES: tuple[str, ...] = ("dy1", "dy2", "kalman")
+MODEL_SOURCES: tuple[str, ...] = ("dy1", "dy2", "kalman", "dy2c")
+#: Cells of ``dy2c``: edges of the requested power [%], MR, and their rates [per s].
+CONDITION_EDGES: tuple[tuple[float, ...], ...] = (
+    (70.0, 75.0, 80.0, 85.0, 90.0, 95.0, 100.0, 105.0),
+    (),
+    (-0.5, 0.5),
+    (),
+)
+#: Window of the schedule's rate in the cells of ``dy2c`` [s].
+RATE_MEMORY_S = 1.0
 #: Candidate process-noise levels :math:`q` of the Kalman filter.
 KALMAN_Q_GRID: tuple[float, ...] = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
 
 
 @dataclass(frozen=True, eq=False)
 class SourceModels:
-    """The linked model and the Kalman filter the sources are computed with."""
+    """The linked model, the Kalman filter and the conditional statistics of ``dy2``
+    the sources are computed with (without ``conditional`` there is no ``dy2c``)."""
 
     linked: LinkedModel
     kalman: ScheduledKalman
+    conditional: ConditionalStats | None = None
+
+
+def conditions(sched: np.ndarray, dt: float) -> np.ndarray:
+    """The condition vector of ``dy2c``'s cells (schedule and its rate)."""
+    return condition_features(sched, dt, RATE_MEMORY_S)
+
+
+def fit_conditional(
+    linked: LinkedModel, runs: Sequence[RunArrays], dt: float, burn_in_s: float
+) -> ConditionalStats:
+    """The cells' bias and covariance of ``dy2`` on fault-free ``runs``."""
+    stats = ConditionalStats(CONDITION_EDGES, min_samples=200)
+    gen = StateSpaceModel(linked)
+    k = round(burn_in_s / dt)
+    res = []
+    cond = []
+    for run in runs:
+        r = gen.run(run.u, run.y, run.sched).residual
+        r[:, :k] = np.nan
+        res.append(r.reshape(-1, r.shape[-1]))
+        c = np.broadcast_to(conditions(run.sched, dt), (*r.shape[:2], 2 * run.sched.shape[-1]))
+        cond.append(c.reshape(-1, c.shape[-1]))
+    return stats.fit(np.concatenate(res)[None], np.concatenate(cond)[None])
 
 
 def _noise_cov(level: float) -> np.ndarray:
@@ -116,6 +162,11 @@ def residual_sources(
         "dy1": dy1,
         "dy2": dy2,
         "kalman": kal,
+        **(
+            {"dy2c": models.conditional.transform(dy2, conditions(runs.sched, dt))}
+            if models.conditional is not None
+            else {}
+        ),
         "static": runs.y - y0[None],
         "cmdpos": runs.u - runs.pos,
         "oracle": runs.y - runs.y_nominal[None],

@@ -9,6 +9,7 @@ from ssme_detect.detect.arl import cusum_arl, llr_cusum_arl, siegmund_arl, thres
 from ssme_detect.detect.bank import DetectorBank
 from ssme_detect.detect.base import Alarm, DetectionResult, SequentialDetector
 from ssme_detect.detect.calibrate import RateCalibration, calibrate_rate, false_alarm_rate
+from ssme_detect.detect.conditional import ConditionalStats, condition_features
 from ssme_detect.detect.cusum import CUSUM
 from ssme_detect.detect.gaussian import GaussianShift, cholesky_factor, whiten
 from ssme_detect.detect.glr import GLR, GLREstimate
@@ -25,6 +26,7 @@ __all__ = [
     "MEWMA",
     "SPRT",
     "Alarm",
+    "ConditionalStats",
     "DetectionResult",
     "DetectorBank",
     "GLREstimate",
@@ -38,6 +40,7 @@ __all__ = [
     "SequentialDetector",
     "calibrate_rate",
     "cholesky_factor",
+    "condition_features",
     "cusum_arl",
     "false_alarm_rate",
     "fault_signature",
