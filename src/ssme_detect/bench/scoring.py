@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -37,45 +37,40 @@ def finite_or_none(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def severity_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
+def _grouped(
+    cases: Sequence[BenchCase], key: Callable[[BenchCase], str], *, stuck_only: bool = True
+) -> dict[str, np.ndarray]:
+    """Case indices by ``key(case)``, in first-seen order (stuck valves only by default)."""
     groups: dict[str, list[int]] = {}
     for c in cases:
-        if c.is_stuck:
-            groups.setdefault(f"stuck:{c.severity:g}deg", []).append(c.index)
+        if c.is_stuck or not stuck_only:
+            groups.setdefault(key(c), []).append(c.index)
     return {k: np.array(v) for k, v in groups.items()}
+
+
+def severity_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
+    """Stuck-valve runs by deficit: ``"stuck:0.05deg"``, ..."""
+    return _grouped(cases, lambda c: f"stuck:{c.severity:g}deg")
 
 
 def mode_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
-    groups: dict[str, list[int]] = {}
-    for c in cases:
-        groups.setdefault(c.label, []).append(c.index)
-    return {k: np.array(v) for k, v in groups.items()}
+    """Every fault run by mode: ``"opov-stuck"``, ``"ox-leak"``, ..."""
+    return _grouped(cases, lambda c: c.label, stuck_only=False)
 
 
 def loop_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
-    groups: dict[str, list[int]] = {}
-    for c in cases:
-        if c.is_stuck:
-            groups.setdefault(f"stuck/{c.condition.mode}", []).append(c.index)
-    return {k: np.array(v) for k, v in groups.items()}
+    """Stuck-valve runs by loop: ``"stuck/replay"``, ``"stuck/closed"``."""
+    return _grouped(cases, lambda c: f"stuck/{c.condition.mode}")
 
 
 def condition_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
     """Stuck-valve runs by loop and deficit: ``"replay:0.05deg"``, ``"closed:1deg"``, ..."""
-    groups: dict[str, list[int]] = {}
-    for c in cases:
-        if c.is_stuck:
-            groups.setdefault(f"{c.condition.mode}:{c.severity:g}deg", []).append(c.index)
-    return {k: np.array(v) for k, v in groups.items()}
+    return _grouped(cases, lambda c: f"{c.condition.mode}:{c.severity:g}deg")
 
 
 def profile_groups(cases: Sequence[BenchCase]) -> dict[str, np.ndarray]:
-    """Stuck-valve runs by loop and profile: ``"replay:paper"``, ``"closed:steady-100"``, ..."""
-    groups: dict[str, list[int]] = {}
-    for c in cases:
-        if c.is_stuck:
-            groups.setdefault(f"{c.condition.mode}:{c.condition.profile}", []).append(c.index)
-    return {k: np.array(v) for k, v in groups.items()}
+    """Stuck-valve runs by loop and profile: ``"replay:paper"``, ``"closed:steady:104"``, ..."""
+    return _grouped(cases, lambda c: f"{c.condition.mode}:{c.condition.profile}")
 
 
 def summaries(
