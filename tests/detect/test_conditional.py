@@ -93,6 +93,21 @@ def test_whitened_maps_a_shift_into_the_cells_coordinates() -> None:
     np.testing.assert_allclose(st.whitened(stack, steady_100), np.stack([w, 2 * w, -w]))
 
 
+def test_missing_samples_and_conditions_are_left_out_and_stay_missing() -> None:
+    rng = np.random.default_rng(5)
+    r, rho = _record(rng, n_runs=2)
+    full = _stats().fit(r, rho)
+    holed, cond = r.copy(), np.broadcast_to(rho, (*r.shape[:2], 2)).copy()
+    holed[0, 10] = np.nan  # a missing residual
+    cond[1, 20, 0] = np.nan  # a missing condition
+    st = _stats().fit(holed, cond)
+    assert st.counts_.sum() == full.counts_.sum() - 2
+    z = st.transform(holed, cond)
+    assert np.isnan(z[0, 10]).all()
+    assert np.isnan(z[1, 20]).all()
+    assert np.isfinite(np.delete(z.reshape(-1, 2), [10, r.shape[1] + 20], axis=0)).all()
+
+
 def test_bad_arguments_are_named() -> None:
     with pytest.raises(ConfigError, match=r"edges\[0\] must be finite and strictly increasing"):
         ConditionalStats([[2.0, 1.0]])
@@ -100,6 +115,10 @@ def test_bad_arguments_are_named() -> None:
         ConditionalStats([[1.0]], min_samples=1)
     with pytest.raises(ConfigError, match="edges must give the bins"):
         ConditionalStats([])
+    with pytest.raises(ConfigError, match=r"edges\[0\] must be a sequence of bin edges"):
+        ConditionalStats([85.0])  # type: ignore[list-item]
+    with pytest.raises(ConfigError, match="edges must be a list of bin edges"):
+        ConditionalStats(85.0)  # type: ignore[arg-type]
     st = _stats()
     r, rho = _record(np.random.default_rng(4), n_runs=1)
     with pytest.raises(ConfigError, match="must be fitted before transform"):
@@ -113,6 +132,10 @@ def test_bad_arguments_are_named() -> None:
     st.fit(r, rho)
     with pytest.raises(DataError, match="residual must have 2 channels; got 3"):
         st.transform(np.zeros((1, r.shape[1], 3)), rho)
+    with pytest.raises(DataError, match="vector must be finite with 2 channels"):
+        st.whitened(np.ones(3), np.array([100.0, 0.0]))
+    with pytest.raises(DataError, match="condition must be one finite point of 2 variables"):
+        st.whitened(np.ones(2), np.array([100.0]))
     with pytest.raises(DataError, match="sched must be a finite"):
         condition_features(np.full((3, 1), np.nan), DT, 1.0)
     with pytest.raises(ConfigError, match="memory_s"):

@@ -18,7 +18,9 @@ and whitens each sample by its own cell,
 so that :math:`z` is close to :math:`N(0, I)` in every cell on fault-free data and any
 test built for Gaussian residuals (chi-square, CUSUM, GLR) runs on it with one threshold,
 calibrated as before to the total false-alarm rate. A cell with fewer than
-``min_samples`` fault-free samples takes the pooled bias and covariance.
+``min_samples`` fault-free samples takes the pooled bias and covariance. A sample whose
+residual or condition is missing (NaN) is left out of the fit and is NaN in :math:`z`
+(the detectors' policy for a missing sample).
 """
 
 from __future__ import annotations
@@ -91,10 +93,19 @@ class ConditionalStats:
     """
 
     def __init__(self, edges: Sequence[Sequence[float]], *, min_samples: int = 200) -> None:
+        if isinstance(edges, str | bytes) or not isinstance(edges, Sequence | np.ndarray):
+            raise ConfigError(
+                f"edges must be a list of bin edges per condition variable; got {describe(edges)}"
+            )
         self.edges = []
         for i, e in enumerate(edges):
-            a = np.atleast_1d(real_array(f"edges[{i}]", e)) if len(e) else np.zeros(0)
-            if a.ndim != 1 or not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0):
+            if isinstance(e, str | bytes) or not isinstance(e, Sequence | np.ndarray):
+                raise ConfigError(
+                    f"edges[{i}] must be a sequence of bin edges (e.g. [85.0], or [] for one "
+                    f"bin); got {describe(e)}"
+                )
+            a = real_array(f"edges[{i}]", e).reshape(-1) if len(e) else np.zeros(0)
+            if not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0):
                 raise ConfigError(
                     f"edges[{i}] must be finite and strictly increasing; got {describe(e)}"
                 )
@@ -112,7 +123,7 @@ class ConditionalStats:
         return int(np.prod(self._shape))
 
     def cells(self, condition: np.ndarray) -> np.ndarray:
-        """The cell of each sample of ``condition`` ``(..., c)``."""
+        """The cell of each sample of ``condition`` ``(..., c)``; -1 where a variable is NaN."""
         rho = real_array("condition", condition, error=DataError)
         if rho.ndim < 1 or rho.shape[-1] != len(self.edges):
             raise DataError(
@@ -120,7 +131,8 @@ class ConditionalStats:
                 f"{describe(condition)}"
             )
         idx = [np.searchsorted(e, rho[..., i], side="right") for i, e in enumerate(self.edges)]
-        return np.ravel_multi_index(tuple(idx), self._shape)
+        cell = np.ravel_multi_index(tuple(idx), self._shape)
+        return np.where(np.all(np.isfinite(rho), axis=-1), cell, -1)
 
     def fit(self, residual: np.ndarray, condition: np.ndarray) -> ConditionalStats:
         """Estimate each cell's bias and covariance from fault-free ``residual``.
@@ -129,7 +141,7 @@ class ConditionalStats:
         ``(R, N, c)`` or ``(1, N, c)`` (shared by every run).
         """
         r, cell = self._aligned(residual, condition)
-        ok = np.all(np.isfinite(r), axis=-1)
+        ok = np.all(np.isfinite(r), axis=-1) & (cell >= 0)
         flat, cflat = r[ok], cell[ok]
         p = r.shape[-1]
         if flat.shape[0] < max(self.min_samples, p + 1):
@@ -157,8 +169,9 @@ class ConditionalStats:
         if r.shape[-1] != self.bias_.shape[1]:
             raise DataError(f"residual must have {self.bias_.shape[1]} channels; got {r.shape[-1]}")
         out = np.full(r.shape, np.nan)
-        for c in np.unique(cell):
-            sel = cell == c
+        ok = np.all(np.isfinite(r), axis=-1) & (cell >= 0)
+        for c in np.unique(cell[ok]):
+            sel = ok & (cell == c)
             x = r[sel] - self.bias_[c]
             out[sel] = solve_triangular(self.chol_[c], x.T, lower=True).T
         return out
@@ -166,9 +179,22 @@ class ConditionalStats:
     def whitened(self, vector: np.ndarray, condition: np.ndarray) -> np.ndarray:
         """:math:`L_c^{-1} v` (no bias) for the cell of one ``condition`` ``(c,)``: a
         fault's shift or signature seen in the whitened residual there."""
-        c = int(self.cells(np.asarray(condition, dtype=np.float64)[None])[0])
-        v = np.asarray(vector, dtype=np.float64)
-        flat = v.reshape(-1, v.shape[-1]) if v.ndim > 1 else v[None]
+        if not hasattr(self, "chol_"):
+            raise ConfigError("ConditionalStats must be fitted before whitened (call fit)")
+        at = real_array("condition", condition, error=DataError)
+        if at.shape != (len(self.edges),) or not np.all(np.isfinite(at)):
+            raise DataError(
+                f"condition must be one finite point of {len(self.edges)} variables; got "
+                f"{describe(condition)}"
+            )
+        c = int(self.cells(at[None])[0])
+        v = real_array("vector", vector, error=DataError)
+        p = self.bias_.shape[1]
+        if v.ndim < 1 or v.shape[-1] != p or not np.all(np.isfinite(v)):
+            raise DataError(
+                f"vector must be finite with {p} channels in its last axis; got {describe(vector)}"
+            )
+        flat = v.reshape(-1, p)
         w = solve_triangular(self.chol_[c], flat.T, lower=True).T
         return w.reshape(v.shape)
 
