@@ -126,8 +126,10 @@ def test_a_bank_holds_a_member_per_valve_and_deficit() -> None:
     # nu_{v,d} = delta_d * mean signature of valve v
     np.testing.assert_allclose(many[0].shifts[1], [0.0, 0.2])
     np.testing.assert_allclose(many[0].shifts[2], [1.0, 0.0])
-    bank = many[0].build(5.0)
-    r = np.zeros((1, 3, 2))
-    r[0, :, 1] = 50.0  # a big fpov shift: a fpov member fires first
-    res = bank.run(r)
-    assert res.alarm[0].any()
+    # a noise-free 0.1 deg FPOV deficit: the 1 deg member's log-likelihood ratio drifts at
+    # 2(0.2) - 4/2 = -1.6 per sample and never alarms; the 0.1 deg member's at
+    # 0.2(0.2) - 0.04/2 = +0.02, so it crosses h = 5.01 at the 251st sample
+    r = np.broadcast_to(np.array([0.0, 0.2]), (1, 300, 2))
+    assert not one[0].build(5.01).run(r).alarm.any()
+    alarm = many[0].build(5.01).run(r).alarm[0]
+    assert int(np.flatnonzero(alarm)[0]) == 250
