@@ -12,6 +12,7 @@ from scipy.stats import chi2
 
 from ssme_detect.bench.benchmark import run_benchmark
 from ssme_detect.bench.campaign import CampaignSettings
+from ssme_detect.bench.results import BenchmarkResult
 from ssme_detect.cli import main
 from ssme_detect.core.errors import ConfigError
 
@@ -26,6 +27,7 @@ TINY = CampaignSettings(
     onset_range_s=(2.0, 4.0),
     horizon_s=4.0,
     nominal_hours=3.0,
+    calibration_hours=3.0,
     n_isolation=4,
 )
 CONTRACT = ("far_per_hour", "median_delay_s", "p95_delay_s", "missed_rate", "auc",
@@ -37,8 +39,22 @@ def _strip(doc: dict) -> dict:  # type: ignore[type-arg]
 
 
 @pytest.fixture(scope="module")
-def tiny() -> dict:  # type: ignore[type-arg]
-    return run_benchmark(TINY, n_jobs=1).to_dict()
+def tiny_result() -> BenchmarkResult:
+    return run_benchmark(TINY, n_jobs=1)
+
+
+@pytest.fixture(scope="module")
+def tiny(tiny_result: BenchmarkResult) -> dict:  # type: ignore[type-arg]
+    return tiny_result.to_dict()
+
+
+@pytest.fixture
+def same_isolation(tiny_result: BenchmarkResult, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The isolation part runs in the calling process, whatever the scheduler (it is not
+    what the scheduler tests compare): reuse the fixture's instead of training again."""
+    from ssme_detect.bench import benchmark
+
+    monkeypatch.setattr(benchmark, "isolation_benchmark", lambda *a, **k: tiny_result.isolation)
 
 
 def test_every_detector_reports_the_contract(tiny: dict) -> None:  # type: ignore[type-arg]
@@ -127,11 +143,13 @@ def test_the_decomposition_splits_the_distance_to_the_oracle(tiny: dict) -> None
         decomposition_table(tiny, by="mode")
 
 
+@pytest.mark.usefixtures("same_isolation")
 def test_results_do_not_depend_on_the_number_of_workers(tiny: dict) -> None:  # type: ignore[type-arg]
     again = run_benchmark(TINY, n_jobs=2).to_dict()
     assert _strip(again) == _strip(tiny)
 
 
+@pytest.mark.usefixtures("same_isolation")
 def test_the_same_campaign_on_a_dask_local_cluster(tiny: dict) -> None:  # type: ignore[type-arg]
     pytest.importorskip("distributed")
     from distributed import Client, LocalCluster
@@ -155,24 +173,30 @@ def test_bad_scheduler() -> None:
         run_benchmark({"name": "quick"})  # type: ignore[arg-type]
 
 
-def test_cli_quick_contract(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_quick_contract(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the command's contract on the tiny campaign (the quick one takes minutes; the
+    # pipeline is the same): --quick asks CampaignSettings.quick for its campaign
+    monkeypatch.setattr(CampaignSettings, "quick", classmethod(lambda cls, seed=0: TINY))
     out, rep = tmp_path / "b.json", tmp_path / "report"
     assert main(["benchmark", "--quick", "--json", str(out), "--report", str(rep)]) == 0
     # issue 16: the progress bars went to stdout, mixed with the table
     stdout, stderr = capsys.readouterr()
-    assert stdout.startswith("Campaign `quick` (seed 0)")  # the Markdown report, nothing else
+    assert stdout.startswith("Campaign `tiny` (seed 0)")  # the Markdown report, nothing else
     assert "simulate:" not in stdout
     for stage in ("simulate: 0/", "calibrate: ", "evaluate: "):
         assert stage in stderr, stderr
     doc = json.loads(out.read_text())
     for key in ("detectors", "isolation", "severity", "n_scenarios", "engine_hours"):
         assert key in doc
-    assert doc["engine_hours"] >= 10.0
+    assert doc["engine_hours"] >= TINY.nominal_hours
     for name in ("cusum/dy2", "glr/kalman", "redline", "cmd-vs-pos"):
         d = doc["detectors"][name]
         assert set(CONTRACT) <= set(d)
-        # calibrated at 1/h on other seeds: the count on 10 h is Poisson-like around 10,
-        # clustered by transients; a rate beyond 4/h would mean a broken calibration
+        # calibrated at 1/h on other seeds (at most 3 of them in 3 h): the count on 3 h is
+        # about Poisson(3-4); 12 or more (4/h) has a chance below 1e-3 and would mean a
+        # broken calibration
         assert d["far_per_hour"] < 4.0
     assert "mae_deg" in doc["severity"]
     assert {"accuracy", "confusion"} <= set(doc["isolation"])

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ssme_detect.bench.campaign import (
+    PILOT_RUNS,
     CampaignSettings,
     Condition,
     bench_profile,
@@ -30,6 +31,7 @@ SMALL = CampaignSettings(
     onset_range_s=(2.0, 4.0),
     horizon_s=4.0,
     nominal_hours=3.0,
+    calibration_hours=6.0,
     n_isolation=4,
 )
 
@@ -54,16 +56,22 @@ def test_fault_free_sets_equal_simulating_each_seed(mode: str) -> None:
 
 def test_seed_sets_are_disjoint_and_cover_the_hours() -> None:
     n_cond = len(SMALL.conditions())
-    cal = [set(nominal_seeds(SMALL, "calibration", i)) for i in range(n_cond)]
-    cnt = [set(nominal_seeds(SMALL, "counting", i)) for i in range(n_cond)]
-    every = [*cal, *cnt]
+    sets = {
+        which: [set(nominal_seeds(SMALL, which, i)) for i in range(n_cond)]
+        for which in ("pilot", "calibration", "counting")
+    }
+    every = [s for per_cond in sets.values() for s in per_cond]
     assert len(set().union(*every)) == sum(len(x) for x in every)  # each seed used once
     cases = fault_cases(SMALL)
     assert not set().union(*every) & {c.seed for c in cases}
-    cal = cal[0]
     n_valid = round(SMALL.duration_s / SMALL.dt) - round(SMALL.burn_in_s / SMALL.dt)
-    hours = len(cal) * len(SMALL.conditions()) * n_valid * SMALL.dt / 3600
-    assert hours >= SMALL.nominal_hours
+    run_hours = n_cond * n_valid * SMALL.dt / 3600
+    # each set spans its own hours: the calibration set is the larger one here
+    assert SMALL.calibration_hours <= len(sets["calibration"][0]) * run_hours
+    assert len(sets["calibration"][0]) * run_hours < SMALL.calibration_hours + run_hours
+    assert SMALL.nominal_hours <= len(sets["counting"][0]) * run_hours
+    assert len(sets["counting"][0]) * run_hours < SMALL.nominal_hours + run_hours
+    assert all(len(x) == PILOT_RUNS for x in sets["pilot"])
     assert fault_cases(SMALL) == cases  # deterministic for a seed
     assert len(cases) == len(SMALL.conditions()) * (2 + 3)
 
@@ -96,6 +104,12 @@ def test_profiles_and_bad_settings() -> None:
         CampaignSettings(modes=("open",))
     with pytest.raises(ConfigError, match=r"nominal_hours \* target_per_hour must be >= 3"):
         CampaignSettings(nominal_hours=1.0)
+    with pytest.raises(ConfigError, match=r"calibration_hours \* target_per_hour must be >= 3"):
+        CampaignSettings(calibration_hours=2.0)
+    with pytest.raises(ConfigError, match="calibration_hours"):
+        CampaignSettings(calibration_hours=-1.0)
+    with pytest.raises(ConfigError, match="which must be 'pilot', 'calibration' or 'counting'"):
+        nominal_seeds(SMALL, "design", 0)
     with pytest.raises(ConfigError, match="other_modes must be among"):
         CampaignSettings(other_modes=("opov-stuck",))
     with pytest.raises(ConfigError, match="onset_range_s must lie"):

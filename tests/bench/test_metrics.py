@@ -85,3 +85,25 @@ def test_confusion_matrix_rows_are_true_labels() -> None:
     assert out == {"labels": ["a", "b", "c"], "matrix": [[1, 1, 0], [0, 1, 0], [1, 0, 0]]}
     with pytest.raises(DataError, match="missing"):
         confusion(["a"], ["z"], ["a"])
+
+
+def test_rate_check_names_the_detectors_whose_interval_misses_the_target() -> None:
+    from ssme_detect.bench.metrics import garwood_rate
+    from ssme_detect.bench.report import rate_check
+
+    hours = 10.0
+
+    def det(k: int) -> dict:  # type: ignore[type-arg]
+        r = garwood_rate(k, hours)
+        return {"false_alarms": k, "far_ci_per_hour": [r.lo, r.hi]}
+
+    # at 1/h over 10 h: 10 is on target, 0 (0-0.37/h) and 25 (1.62-3.69/h) miss it, and
+    # both miss it at the simultaneous level of three too (98.3 %: 0-0.48/h, 1.46-3.98/h)
+    doc = {"settings": {"target_per_hour": 1.0}, "engine_hours": hours,
+           "detectors": {"a": det(10), "b": det(0), "c": det(25)}}  # fmt: skip
+    text = rate_check(doc)
+    assert text.startswith("False alarms against the target: 2 of 3 detectors' 95 % intervals")
+    assert "(`b`, `c`;" in text
+    assert "2 lie outside the simultaneous intervals (98.3 % each" in text
+    doc["detectors"] = {"a": det(10)}
+    assert "0 of 1 detectors' 95 % intervals exclude 1/h (none;" in rate_check(doc)

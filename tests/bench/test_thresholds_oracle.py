@@ -7,9 +7,17 @@ import math
 import numpy as np
 import pytest
 
+from ssme_detect.bench.campaign import CampaignSettings
 from ssme_detect.bench.detectors import DetectorDesign
 from ssme_detect.bench.oracle import cusum_path, oracle_delays
-from ssme_detect.bench.thresholds import allowed_alarms, calibrate_threshold, run_maxima, top_runs
+from ssme_detect.bench.thresholds import (
+    allowed_alarms,
+    calibrate_threshold,
+    firing_threshold,
+    run_maxima,
+    top_runs,
+)
+from ssme_detect.core.errors import ConfigError
 
 
 def _ar_noise(rng: np.random.Generator, shape: tuple[int, int, int]) -> np.ndarray:
@@ -44,6 +52,50 @@ def test_threshold_is_the_smallest_with_at_most_k_alarms(test: str) -> None:
     assert int(d.build(below).run(r).n_alarms.sum()) > k
 
 
+@pytest.mark.parametrize("test", ["np", "chi2", "cusum", "sprt", "glr"])
+def test_per_firing_threshold_is_the_smallest_with_at_most_k_runs_alarmed(test: str) -> None:
+    rng = np.random.default_rng(5)
+    r = _ar_noise(rng, (300, 200, 2))
+    # a persistent excursion in 5 runs (fewer than the 20 allowed), as the model's error
+    # in a transient: restarted, each of them alarms again and again at a threshold set
+    # in the noise's tail, so the two counts differ
+    r[::60, 40:190, 0] += 2.0
+    cov = np.cov(r.reshape(-1, 2).T)
+    sig = np.broadcast_to(np.eye(2), (10, 2, 2)).copy()
+    shifts = (np.array([0.8, 0.0]), np.array([0.0, 0.8]))
+    d = DetectorDesign(f"{test}/x", test, "x", cov, shifts if test in ("cusum", "sprt") else (),
+                       sig if test == "glr" else None)  # fmt: skip
+    hours = r.shape[0] * r.shape[1] * 0.04 / 3600
+    target = 20.0 / hours
+    k = allowed_alarms(target, hours)
+    th = calibrate_threshold(d, run_maxima(d, r), [], target_per_hour=target, hours=hours,
+                             per_firing=True)  # fmt: skip
+    alarmed = int(np.count_nonzero(d.build(th.value).run(r).n_alarms))
+    assert alarmed == th.count <= k
+    below = th.value * (1 - 1e-6)
+    assert int(np.count_nonzero(d.build(below).run(r).n_alarms)) > k
+    if test in ("cusum", "sprt", "glr"):
+        # the restarted count at the same threshold is larger: the clusters
+        assert int(d.build(th.value).run(r).n_alarms.sum()) > alarmed
+
+
+def test_firing_threshold_edges() -> None:
+    m = np.array([3.0, 1.0, 2.0, -np.inf, 2.0])
+    h, n = firing_threshold(m, 1)
+    assert (h, n) == (np.nextafter(2.0, np.inf), 1)
+    h, n = firing_threshold(m, 2)  # a tie at the cut: both tied runs drop out
+    assert (h, n) == (np.nextafter(2.0, np.inf), 1)
+    assert firing_threshold(m, 5) == (1e-9, 4)  # every run may alarm: the floor
+    assert firing_threshold(np.full(4, -np.inf), 1) == (1e-9, 0)
+
+
+def test_campaign_refuses_an_unknown_false_alarm_count() -> None:
+    with pytest.raises(
+        ConfigError, match=r"false_alarms must be one of \['firing', 'restart'\]; got 'every'"
+    ):
+        CampaignSettings(false_alarms="every")
+
+
 def test_cusum_path_restarts() -> None:
     s = np.array([[1.0, 1.0, 1.0, -5.0, np.nan, 2.0, 2.0]])
     stat, alarm = cusum_path(s, 2.0)
@@ -76,3 +128,35 @@ def test_the_oracle_meets_its_false_alarm_rate_and_detects_a_step() -> None:
     # K = 0.17 nats/sample; the threshold is of order ln(ARL0) ~ 8: about 2 s
     assert 0.3 < np.median(delay) < 4.0
     assert np.isfinite(hit.asymptotic_s).all()
+    # one alarm per null run: the threshold can only be lower (fewer alarms to count)
+    once = oracle_delays(noise + sig, sig, bind, var, dt=dt, target_per_hour=20.0,
+                         nominal_hours=2.0, seeds=seeds, per_firing=True)  # fmt: skip
+    assert (once.threshold <= hit.threshold).all()
+    assert (once.first_alarm >= 100).all()
+
+
+def test_first_sample_power_is_the_one_sample_neyman_pearson_power() -> None:
+    from scipy.stats import norm
+
+    from ssme_detect.bench.oracle import first_sample_power
+
+    dt, rate = 0.04, 1.0
+    z = norm.isf(rate * dt / 3600.0)  # 4.24: one fault-free sample's level at 1/h
+    var = np.array([36.0, 4e-4, 900.0])
+    n, b = 30, 10
+    sig = np.zeros((3, n, 3))
+    step = np.array([1.0, 0.0, 2.0])
+    step *= z / np.sqrt(np.sum(step**2 / var))  # d = z on the first sample: power 1/2
+    sig[0, b + 1 :] = step  # binds at b, shows one sample later (a stuck valve's lag)
+    sig[1, b + 1 :] = 2 * step
+    d, p1 = first_sample_power(sig, np.array([b, b, -1]), var, dt=dt, target_per_hour=rate)
+    np.testing.assert_allclose(d[:2], [z, 2 * z])
+    np.testing.assert_allclose(p1[:2], [0.5, norm.cdf(z)])
+    assert np.isnan(d[2])
+    assert np.isnan(p1[2])
+    # the test it describes, by Monte Carlo: the matched statistic on the first sample
+    rng = np.random.default_rng(4)
+    e = step + rng.standard_normal((20_000, 3)) * np.sqrt(var)
+    stat = e @ (step / var) / z
+    # binomial se of a share of 1/2 on 20 000 draws is 0.0035: 4 se
+    assert abs(np.mean(stat > z) - 0.5) < 0.014

@@ -16,10 +16,19 @@ profile and the delay is comparable across profiles (an absolute stuck angle bin
 where the command passes it). The other modes draw their magnitude from the ranges of
 :data:`~ssme_detect.ssme.scenarios.DIAGNOSIS_MODES`.
 
-Fault-free runs come in two disjoint sets of noise seeds: the *calibration* set, on which
-every threshold is set for the target false-alarm rate, and the *counting* set, on which
-the false alarms are counted; each spans ``nominal_hours`` engine-hours over the
-profiles, loops and noise levels. All seeds derive from one campaign ``seed``.
+Fault-free runs come in three disjoint sets of noise seeds: the *pilot* runs
+(:data:`PILOT_RUNS` per condition), on which the detectors are designed; the *calibration*
+set, on which every threshold is set for the target false-alarm rate, spanning
+``calibration_hours``; and the *counting* set, on which the false alarms are counted,
+spanning ``nominal_hours``, over the profiles, loops and noise levels. All seeds derive
+from one campaign ``seed``.
+
+A threshold set where at most :math:`k = \lfloor\lambda T_c\rfloor` calibration alarms
+fire sits at an order statistic of the runs' maxima, so the rate it gives on fresh runs
+scatters by about :math:`1/\sqrt{k+1}` of the target (30 % at :math:`k = 10`), on top of
+the counting set's own Poisson scatter. The calibration set is therefore four times the
+counting set by default: at :math:`k = 40` the count on 10 h lies within its Garwood 95 %
+interval of the target about as often as a Poisson count at the true rate would.
 """
 
 from __future__ import annotations
@@ -42,7 +51,9 @@ from ssme_detect.engine.profiles import (
 from ssme_detect.ssme.scenarios import DIAGNOSIS_MODES, mode_draw
 
 __all__ = [
+    "FALSE_ALARM_COUNTS",
     "OTHER_MODES",
+    "PILOT_RUNS",
     "BenchCase",
     "CampaignSettings",
     "Condition",
@@ -55,6 +66,11 @@ __all__ = [
 OTHER_MODES: tuple[str, ...] = tuple(
     m.label for m in DIAGNOSIS_MODES if not m.label.endswith("-stuck")
 )
+
+#: Fault-free runs per condition on which the detectors are designed.
+PILOT_RUNS = 12
+#: How a campaign counts false alarms (``CampaignSettings.false_alarms``).
+FALSE_ALARM_COUNTS: tuple[str, ...] = ("firing", "restart")
 
 
 def bench_profile(name: str, duration: float) -> RequestProfile:
@@ -177,7 +193,18 @@ class CampaignSettings:
     target_per_hour
         False-alarm rate every threshold is calibrated for.
     nominal_hours
-        Engine-hours of fault-free running in each of the calibration and counting sets.
+        Engine-hours of fault-free running on which the false alarms are counted.
+    calibration_hours
+        Engine-hours of fault-free running on which the thresholds are set (module notes).
+    false_alarms
+        How the fault-free runs count false alarms, in calibration and counting alike.
+        ``"firing"`` (the default): a false alarm ends the firing, as a cutoff would, so a
+        run holds at most one and the rate is the firings cut short per engine-hour of
+        scheduled firing; the runs are independent, so the count is a sum of independent
+        Bernoulli variables and its Garwood interval holds. ``"restart"``: the detector
+        restarts after each alarm and every alarm counts (the ARL convention); where a
+        model's error persists through a transient the alarms come in clusters, and the
+        count scatters far more than a Poisson one (docs/benchmark.md).
     design_deficit_deg
         Valve deficit [deg] the CUSUM and SPRT are designed to detect, or several: the
         banks then hold one member per valve and deficit (a multi-chart CUSUM, whose
@@ -208,6 +235,8 @@ class CampaignSettings:
     burn_in_s: float = 0.4
     target_per_hour: float = 1.0
     nominal_hours: float = 10.0
+    calibration_hours: float = 40.0
+    false_alarms: str = "firing"
     design_deficit_deg: float | tuple[float, ...] = (0.05, 0.2, 1.0)
     glr_window: int = 25
     n_isolation: int = 40
@@ -236,6 +265,11 @@ class CampaignSettings:
             raise ConfigError(f"seed must be an integer >= 0; got {describe(self.seed)}")
         if not self.profiles:
             raise ConfigError("profiles must name at least one profile; got none")
+        if self.false_alarms not in FALSE_ALARM_COUNTS:
+            raise ConfigError(
+                f"false_alarms must be one of {list(FALSE_ALARM_COUNTS)}; got "
+                f"{describe(self.false_alarms)}"
+            )
         for name in ("profiles", "modes", "noise_levels"):
             vals = getattr(self, name)
             if len(set(vals)) != len(vals):
@@ -255,14 +289,16 @@ class CampaignSettings:
                 f"onset_range_s must lie in (burn_in_s, duration_s) = ({self.burn_in_s:g}, "
                 f"{self.duration_s:g}); got {self.onset_range_s}"
             )
-        for name in ("dt", "horizon_s", "target_per_hour", "nominal_hours"):
+        for name in ("dt", "horizon_s", "target_per_hour", "nominal_hours", "calibration_hours"):
             check_positive(name, getattr(self, name))
         object.__setattr__(self, "design_deficit_deg", _deficits(self.design_deficit_deg))
-        if self.nominal_hours * self.target_per_hour < 3:
-            raise ConfigError(
-                f"nominal_hours * target_per_hour must be >= 3 (expected false alarms in each "
-                f"nominal set); got {self.nominal_hours:g} h at {self.target_per_hour:g}/h"
-            )
+        for name in ("nominal_hours", "calibration_hours"):
+            hours = getattr(self, name)
+            if hours * self.target_per_hour < 3:
+                raise ConfigError(
+                    f"{name} * target_per_hour must be >= 3 (expected false alarms in the "
+                    f"set); got {hours:g} h at {self.target_per_hour:g}/h"
+                )
 
     @property
     def design_deficits(self) -> tuple[float, ...]:
@@ -285,6 +321,7 @@ class CampaignSettings:
             replicates=3,
             target_per_hour=0.1,
             nominal_hours=100.0,
+            calibration_hours=400.0,
             n_isolation=200,
             seed=seed,
         )
@@ -298,11 +335,15 @@ class CampaignSettings:
             for n in self.noise_levels
         ]
 
-    def runs_per_condition(self) -> int:
-        """Fault-free runs per condition in each nominal set (enough that the valid
-        samples, after the burn-in, span ``nominal_hours``)."""
+    def runs_per_condition(self, which: str = "counting") -> int:
+        """Fault-free runs per condition in the ``"counting"`` or ``"calibration"`` set
+        (enough that the valid samples, after the burn-in, span ``nominal_hours`` or
+        ``calibration_hours``)."""
+        if which not in ("calibration", "counting"):
+            raise ConfigError(f"which must be 'calibration' or 'counting'; got {describe(which)}")
+        hours = self.calibration_hours if which == "calibration" else self.nominal_hours
         n_valid = round(self.duration_s / self.dt) - round(self.burn_in_s / self.dt)
-        total = self.nominal_hours * 3600.0 / (n_valid * self.dt)
+        total = hours * 3600.0 / (n_valid * self.dt)
         return math.ceil(total / len(self.conditions()))
 
     def to_dict(self) -> dict[str, Any]:
@@ -341,18 +382,26 @@ def fault_cases(settings: CampaignSettings) -> list[BenchCase]:
 
 def nominal_seeds(settings: CampaignSettings, which: str, condition: int) -> np.ndarray:
     """Noise seeds of the fault-free runs of condition number ``condition`` (its place
-    in :meth:`CampaignSettings.conditions`): ``"calibration"`` or ``"counting"``.
+    in :meth:`CampaignSettings.conditions`): ``"pilot"``, ``"calibration"`` or
+    ``"counting"``.
 
-    Every seed is used once in a campaign: the sets are disjoint from each other, from
-    every other condition's (a replayed and a closed-loop run of one profile follow
-    nearly the same trajectory, so shared seeds would pair their false alarms) and from
-    the fault runs' seeds.
+    Every seed is used once in a campaign: the sets are disjoint from each other (the
+    designs are fitted on runs that the thresholds are not set on), from every other
+    condition's (a replayed and a closed-loop run of one profile follow nearly the same
+    trajectory, so shared seeds would pair their false alarms) and from the fault runs'
+    seeds.
     """
-    if which not in ("calibration", "counting"):
-        raise ConfigError(f"which must be 'calibration' or 'counting'; got {describe(which)}")
-    n = settings.runs_per_condition()
-    offset = 0 if which == "calibration" else 1
-    return _seed_base(settings) + 3 * (np.arange(n) + n * int(condition)) + offset
+    if which not in ("pilot", "calibration", "counting"):
+        raise ConfigError(
+            f"which must be 'pilot', 'calibration' or 'counting'; got {describe(which)}"
+        )
+    base, c = _seed_base(settings), int(condition)
+    if which == "counting":
+        n = settings.runs_per_condition("counting")
+        return base + 3 * (np.arange(n) + n * c) + 1
+    n = PILOT_RUNS + settings.runs_per_condition("calibration")
+    block = base + 3 * (np.arange(n) + n * c)
+    return block[:PILOT_RUNS] if which == "pilot" else block[PILOT_RUNS:]
 
 
 def _seed_base(settings: CampaignSettings) -> int:

@@ -14,38 +14,87 @@ from typing import Any
 import numpy as np
 
 from ssme_detect.bench.detectors import REFERENCES
+from ssme_detect.bench.metrics import garwood_rate
 from ssme_detect.bench.results import BenchmarkResult
 from ssme_detect.core.errors import ConfigError
 from ssme_detect.core.fileio import atomic_write, ensure_folder
 
-__all__ = ["best_detector", "decomposition_table", "markdown_table", "write_report"]
+__all__ = ["best_detector", "decomposition_table", "markdown_table", "rate_check", "write_report"]
 
 
 def _f(v: Any, fmt: str = "{:.2f}") -> str:
     return "-" if v is None else fmt.format(v)
 
 
+def rate_check(doc: Mapping[str, Any]) -> str:
+    r"""Which detectors' false-alarm counts are consistent with the target, in one sentence.
+
+    A count's Garwood 95 % interval misses the true rate 5 % of the time, so among
+    :math:`M` detectors about :math:`0.05\,M` miss the target by chance even where every
+    threshold is exact; the sentence also gives the count outside the simultaneous
+    (Bonferroni) intervals at level :math:`1 - 0.05/M`, which hold for all :math:`M` at once
+    with probability at least 95 %.
+    """
+    target = float(doc["settings"]["target_per_hour"])
+    hours = float(doc["engine_hours"])
+    dets = doc["detectors"]
+    m = len(dets)
+    if m == 0 or not hours > 0:
+        return "No detector's false alarms were counted."
+    off = [
+        n
+        for n, d in dets.items()
+        if not d["far_ci_per_hour"][0] <= target <= d["far_ci_per_hour"][1]
+    ]
+    joint = 1.0 - 0.05 / m
+    off_joint = []
+    for n, d in dets.items():
+        r = garwood_rate(int(d["false_alarms"]), hours, level=joint)
+        if not r.lo <= target <= r.hi:
+            off_joint.append(n)
+    names = ", ".join(f"`{n}`" for n in off) if off else "none"
+    return (
+        f"False alarms against the target: {len(off)} of {m} detectors' 95 % intervals "
+        f"exclude {target:g}/h ({names}; about {0.05 * m:.1f} would by chance with exact "
+        f"thresholds); {len(off_joint)} {'lies' if len(off_joint) == 1 else 'lie'} outside "
+        "the simultaneous intervals "
+        f"({100 * joint:.1f} % each, Bonferroni over the {m})."
+    )
+
+
 def markdown_table(doc: Mapping[str, Any]) -> str:
     """The detector table (from the JSON document of the benchmark) as Markdown."""
     s = doc["settings"]
+    # a document written before 0.5 counted every alarm of the restarted detector
+    firing = s.get("false_alarms", "restart") == "firing"
+    how = (
+        "one per firing (a false alarm ends it; in brackets, every alarm of the detector "
+        "restarted after each, at the same threshold)"
+        if firing
+        else "every alarm, the detector restarted after each"
+    )
     lines = [
         f"Campaign `{s['name']}` (seed {s['seed']}): {doc['n_scenarios']} fault runs "
         f"({doc['n_binding']} bind), false alarms counted over {doc['engine_hours']:.1f} "
         f"engine-hours (thresholds set on another {doc['calibration_hours']:.1f}) at a target "
-        f"of {s['target_per_hour']:g} per hour.",
+        f"of {s['target_per_hour']:g} per hour, {how}.",
         "",
-        "| detector | false alarms / h (95 % CI) | median delay [s] | p95 delay [s] | missed "
-        "| AUC | oracle delay [s] | delay / oracle |",
-        "|---|---|---|---|---|---|---|---|",
+        "| detector | false alarms / h (95 % CI) | false alarms | median delay [s] "
+        "| p95 delay [s] | missed | AUC | oracle delay [s] | delay / oracle |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, d in doc["detectors"].items():
         lo, hi = d["far_ci_per_hour"]
+        count = str(d.get("false_alarms", "-"))
+        if firing and d.get("restarted_alarms") is not None:
+            count += f" ({d['restarted_alarms']})"
         lines.append(
-            f"| `{name}` | {d['far_per_hour']:.2f} ({lo:.2f}-{hi:.2f}) "
+            f"| `{name}` | {d['far_per_hour']:.2f} ({lo:.2f}-{hi:.2f}) | {count} "
             f"| {_f(d['median_delay_s'])} | {_f(d['p95_delay_s'])} "
             f"| {d['missed_rate']:.3f} | {_f(d['auc'], '{:.3f}')} "
             f"| {_f(d['bound_delay_s'])} | {_f(d['delay_to_bound'])} |"
         )
+    lines += ["", rate_check(doc)]
     o = doc["oracle"]
     lines += [
         "",

@@ -13,7 +13,12 @@ __all__ = ["BenchmarkResult", "DetectorScore"]
 
 @dataclass(frozen=True)
 class DetectorScore:
-    """One detector's scores (None where a value does not exist)."""
+    """One detector's scores (None where a value does not exist).
+
+    ``false_alarms`` is counted as the campaign's ``false_alarms`` setting says (by
+    default the fault-free firings a false alarm ended); ``restarted_alarms`` is every
+    alarm of the detector restarted after each, at the same threshold.
+    """
 
     far_per_hour: float
     far_ci: tuple[float, float]
@@ -30,6 +35,7 @@ class DetectorScore:
     by_mode: dict[str, dict[str, Any]]
     by_condition: dict[str, dict[str, Any]] = field(default_factory=dict)
     by_profile: dict[str, dict[str, Any]] = field(default_factory=dict)
+    restarted_alarms: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form (the JSON contract's fields first)."""
@@ -43,6 +49,7 @@ class DetectorScore:
             "delay_to_bound": self.delay_to_bound,
             "far_ci_per_hour": list(self.far_ci),
             "false_alarms": self.false_alarms,
+            "restarted_alarms": self.restarted_alarms,
             "early_alarm_runs": self.early_alarm_runs,
             "thresholds": self.thresholds,
             "by_severity": self.by_severity,

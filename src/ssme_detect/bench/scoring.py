@@ -111,7 +111,9 @@ def score_detector(
     thresholds: dict[str, float],
     settings: CampaignSettings,
 ) -> tuple[DetectorScore, np.ndarray, dict[str, list[float]]]:
-    alarms = sum(p.alarms[name] for p in parts)
+    restarted = sum(p.alarms[name] for p in parts)
+    firing = settings.false_alarms == "firing"
+    alarms = sum(p.alarmed_runs[name] for p in parts) if firing else restarted
     hours = sum(p.hours for p in parts)
     rate = garwood_rate(int(alarms), hours)
     first = np.concatenate([p.first.get(name, np.zeros(0, np.intp)) for p in parts])
@@ -139,6 +141,7 @@ def score_detector(
         far_per_hour=rate.per_hour,
         far_ci=(rate.lo, rate.hi),
         false_alarms=int(alarms),
+        restarted_alarms=int(restarted),
         median_delay_s=None if summ is None else summ.median_s,
         p95_delay_s=None if summ is None else summ.p95_s,
         missed_rate=1.0 if summ is None else summ.missed_rate,

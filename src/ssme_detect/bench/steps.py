@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ssme_detect.bench.campaign import BenchCase, CampaignSettings
+from ssme_detect.bench.campaign import PILOT_RUNS, BenchCase, CampaignSettings
 from ssme_detect.bench.detectors import DetectorDesign, design_detectors
 from ssme_detect.bench.scheduling import map_conditions
 from ssme_detect.bench.scoring import noise_variance
@@ -41,7 +41,7 @@ __all__ = [
 ]
 
 #: Pilot fault-free runs per condition on which the detectors are designed.
-N_PILOT = 12
+N_PILOT = PILOT_RUNS
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,7 +173,7 @@ def _level_hours(settings: CampaignSettings) -> dict[float, float]:
     """The calibration engine-hours of each noise level (every condition has as many runs)."""
     conds = settings.conditions()
     n_valid = round(settings.duration_s / settings.dt) - round(settings.burn_in_s / settings.dt)
-    per_cond_hours = settings.runs_per_condition() * n_valid * settings.dt / 3600.0
+    per_cond_hours = settings.runs_per_condition("calibration") * n_valid * settings.dt / 3600.0
     return {
         lv: per_cond_hours * sum(1 for c in conds if c.noise == lv) for lv in settings.noise_levels
     }
@@ -237,6 +237,7 @@ def calibrate_thresholds(
                 [p.candidates[d.name] for p in mine],
                 target_per_hour=settings.target_per_hour,
                 hours=sum(p.hours for p in mine),
+                per_firing=settings.false_alarms == "firing",
             )
             thresholds[level][d.name] = th.value
     return Calibration(thresholds=thresholds, hours=float(sum(p.hours for p in parts)))

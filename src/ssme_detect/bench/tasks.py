@@ -55,11 +55,11 @@ def simulate_condition(
     n_pilot: int,
 ) -> ConditionRuns:
     """Integrate the condition's fault-free run and its fault runs; draw the pilot runs
-    (the first ``n_pilot`` calibration seeds) that the designs are fitted on."""
+    (the first ``n_pilot`` pilot seeds) that the designs are fitted on."""
     with _one_thread():
         truth = nominal_truth(cond, settings)
         faults = fault_runs(cond, cases, settings, truth) if cases else None
-        seeds = nominal_seeds(settings, "calibration", index)[:n_pilot]
+        seeds = nominal_seeds(settings, "pilot", index)[:n_pilot]
         pilot = nominal_runs(cond, settings, seeds, truth)
     return ConditionRuns(cond, index, truth, faults, pilot)
 
@@ -97,7 +97,9 @@ def calibrate_condition(
         for d in designs:
             m = run_maxima(d, src[d.source])
             maxima[d.name] = m
-            cand[d.name] = src[d.source][top_runs(m, k)]
+            # a count of one alarm per firing needs the maxima alone
+            keep = top_runs(m, k) if settings.false_alarms == "restart" else np.zeros(0, int)
+            cand[d.name] = src[d.source][keep]
         return CalibrationPart(maxima, cand, _hours(src["dy2"], settings.dt))
 
 
@@ -105,12 +107,15 @@ def calibrate_condition(
 class EvaluationPart:
     """One condition's results at the calibrated thresholds.
 
-    ``alarms``/``hours``/``nominal_scores``: counting runs; ``first``/``early``/
-    ``scores``: fault runs (first alarm at or after binding, alarms before it, largest
-    unrestarted statistic within the horizon after binding); ``oracle_*``: the oracle.
+    ``alarms``/``alarmed_runs``/``hours``/``nominal_scores``: counting runs (every alarm
+    of the detector restarted after each, and the runs with at least one: the count when
+    a false alarm ends the firing); ``first``/``early``/``scores``: fault runs (first alarm
+    at or after binding, alarms before it, largest unrestarted statistic within the horizon
+    after binding); ``oracle_*``: the oracle.
     """
 
     alarms: dict[str, int]
+    alarmed_runs: dict[str, int]
     hours: float
     nominal_scores: dict[str, np.ndarray]
     first: dict[str, np.ndarray]
@@ -158,10 +163,11 @@ def evaluate_condition(
     with _one_thread():
         runs = nominal_runs(cond, settings, nominal_seeds(settings, "counting", index), truth)
         src = residual_sources(runs, models, settings.dt, settings.burn_in_s)
-        alarms, nominal_scores = {}, {}
+        alarms, alarmed, nominal_scores = {}, {}, {}
         for d in designs:
-            h = thresholds[d.name]
-            alarms[d.name] = int(d.build(h).run(src[d.source]).n_alarms.sum())
+            fired = d.build(thresholds[d.name]).run(src[d.source]).n_alarms
+            alarms[d.name] = int(fired.sum())
+            alarmed[d.name] = int(np.count_nonzero(fired))
             nominal_scores[d.name] = run_maxima(d, src[d.source])
         hours = _hours(src["dy2"], settings.dt)
         first: dict[str, np.ndarray] = {}
@@ -185,8 +191,9 @@ def evaluate_condition(
                 target_per_hour=settings.target_per_hour,
                 nominal_hours=settings.nominal_hours,
                 seeds=np.array([c.seed for c in cases]),
+                per_firing=settings.false_alarms == "firing",
             )
             o_first, o_early, o_asym = orc.first_alarm, orc.early, orc.asymptotic_s
         return EvaluationPart(
-            alarms, hours, nominal_scores, first, early, scores, o_first, o_early, o_asym
+            alarms, alarmed, hours, nominal_scores, first, early, scores, o_first, o_early, o_asym
         )

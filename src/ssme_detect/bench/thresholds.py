@@ -17,6 +17,11 @@ those few runs alone, and
 its answer is that of a bisection over every run. The search itself is the library's one
 threshold calibrator, :func:`~ssme_detect.detect.calibrate.threshold_for_alarms`; this module
 only feeds it the benchmark's runs, whose maxima are computed part by part.
+
+Where a false alarm ends the firing (``CampaignSettings.false_alarms == "firing"``), a run
+alarms at :math:`h` exactly when :math:`M_i \ge h` and at most once, so the count is
+:math:`\#\{i : M_i \ge h\}` and no search is needed: the smallest threshold with at most
+:math:`k` alarms lies just above :math:`M_{(k+1)}` (:func:`firing_threshold`).
 """
 
 from __future__ import annotations
@@ -31,7 +36,14 @@ from ssme_detect.core.errors import DataError
 from ssme_detect.detect.calibrate import allowed_alarms as _allowed
 from ssme_detect.detect.calibrate import threshold_for_alarms
 
-__all__ = ["Threshold", "allowed_alarms", "calibrate_threshold", "run_maxima", "top_runs"]
+__all__ = [
+    "Threshold",
+    "allowed_alarms",
+    "calibrate_threshold",
+    "firing_threshold",
+    "run_maxima",
+    "top_runs",
+]
 
 
 @dataclass(frozen=True)
@@ -65,6 +77,38 @@ def top_runs(maxima: np.ndarray, k: int) -> np.ndarray:
     return np.nonzero(m >= cut)[0]
 
 
+def firing_threshold(maxima: np.ndarray, k: int) -> tuple[float, int]:
+    r"""The smallest threshold at which at most ``k`` runs reach it, and how many do.
+
+    .. math:: h = \min\{h : \#\{i : M_i \ge h\} \le k\} = M_{(k+1)}^{+},
+
+    the next float above the :math:`(k+1)`-th largest maximum (every run alarms at most
+    once: a false alarm ends the firing), and never below :math:`10^{-9}` (with at most
+    ``k`` runs, or a cut at :math:`-\infty`, any threshold will do and that floor is
+    returned).
+
+    Parameters
+    ----------
+    maxima
+        Unrestarted maximum of each run ``(R,)`` (``-inf`` for a run without a valid
+        sample).
+    k
+        Runs allowed to alarm.
+
+    Returns
+    -------
+    tuple
+        The threshold and the number of runs whose maximum reaches it.
+    """
+    m = np.asarray(maxima, dtype=np.float64)
+    if m.size <= k:
+        h = 1e-9
+    else:
+        cut = float(np.partition(m, m.size - (k + 1))[m.size - (k + 1)])
+        h = max(float(np.nextafter(cut, np.inf)), 1e-9) if np.isfinite(cut) else 1e-9
+    return h, int(np.sum(m >= h))
+
+
 def calibrate_threshold(
     design: DetectorDesign,
     maxima: np.ndarray,
@@ -73,6 +117,7 @@ def calibrate_threshold(
     target_per_hour: float,
     hours: float,
     iterations: int = 60,
+    per_firing: bool = False,
 ) -> Threshold:
     """The smallest threshold with at most :func:`allowed_alarms` false alarms.
 
@@ -87,11 +132,20 @@ def calibrate_threshold(
         ``k + 1`` largest maxima (:func:`top_runs` of each part).
     target_per_hour, hours
         Target rate and the calibration runs' valid hours.
+    iterations
+        Bisection steps of the restarted count's search.
+    per_firing
+        Count at most one alarm per run (a false alarm ends the firing;
+        :func:`firing_threshold`, exact, no search and no candidates needed) instead of
+        every alarm of the detector restarted after each.
     """
     k = allowed_alarms(target_per_hour, hours)
     m = np.asarray(maxima, dtype=np.float64)
     if m.size == 0 or not np.isfinite(m.max()):
         raise DataError(f"{design.name}: the calibration runs hold no valid sample")
+    if per_firing:
+        value, count = firing_threshold(m, k)
+        return Threshold(value, count, k, hours)
     pool = [c for c in candidates if c.shape[0]]
     if not pool:
         raise DataError(f"{design.name}: no candidate runs to calibrate on")
