@@ -75,6 +75,15 @@ def test_every_detector_reports_the_contract(tiny: dict) -> None:  # type: ignor
         assert hi == pytest.approx(0.5 * chi2.ppf(0.975, 2 * k + 2) / hours)
         if d["delay_to_bound"] is not None:
             assert d["bound_delay_s"] is not None
+        # once per firing: never more than the restarted count; the calibration count at
+        # the threshold never above the allowed one
+        assert d["false_alarms"] <= d["restarted_alarms"]
+        ((c, allowed),) = d["calibration_alarms"].values()
+        assert c <= allowed == math.floor(TINY.target_per_hour * TINY.calibration_hours)
+    # the valve positions are noise-free: cmd-vs-pos is deterministic on fault-free runs,
+    # so whole conditions drop out at once and its threshold cannot reach the target
+    ((c, allowed),) = tiny["detectors"]["cmd-vs-pos"]["calibration_alarms"].values()
+    assert c < allowed
     assert tiny["n_scenarios"] == len(TINY.conditions()) * 6
     assert tiny["engine_hours"] >= TINY.nominal_hours - 1e-9
     assert set(tiny["isolation"]["confusion"]) == {"labels", "matrix"}

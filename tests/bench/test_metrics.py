@@ -105,5 +105,11 @@ def test_rate_check_names_the_detectors_whose_interval_misses_the_target() -> No
     assert text.startswith("False alarms against the target: 2 of 3 detectors' 95 % intervals")
     assert "(`b`, `c`;" in text
     assert "2 lie outside the simultaneous intervals (98.3 % each" in text
+    assert "Out of reach" not in text
+    # a deterministic statistic: no calibration alarm at its threshold of 40 allowed
+    doc["detectors"]["b"]["calibration_alarms"] = {"x1": [0, 40]}
+    doc["detectors"]["c"]["calibration_alarms"] = {"x1": [40, 40]}
+    tail = rate_check(doc).split(" Out of reach of the target: ")[1]
+    assert tail.startswith("`b` (fewer calibration alarms than allowed")
     doc["detectors"] = {"a": det(10)}
     assert "0 of 1 detectors' 95 % intervals exclude 1/h (none;" in rate_check(doc)

@@ -92,7 +92,9 @@ def run_benchmark(
     bind = binding_samples(sims)
     oracle = score_oracle(evals, cases, bind, s)
     names = [d.name for d in designed.designs[s.noise_levels[0]]]
-    scored = score_detectors(names, evals, cases, bind, oracle, calibration.thresholds, s)
+    scored = score_detectors(
+        names, evals, cases, bind, oracle, calibration.thresholds, s, calibration.counts
+    )
     iso = isolation_benchmark(linked, s.n_isolation, seed=s.seed)
     return BenchmarkResult(
         settings=s,

@@ -53,19 +53,37 @@ def rate_check(doc: Mapping[str, Any]) -> str:
         if not r.lo <= target <= r.hi:
             off_joint.append(n)
     names = ", ".join(f"`{n}`" for n in off) if off else "none"
-    return (
+    text = (
         f"False alarms against the target: {len(off)} of {m} detectors' 95 % intervals "
         f"exclude {target:g}/h ({names}; about {0.05 * m:.1f} would by chance with exact "
         f"thresholds); {len(off_joint)} {'lies' if len(off_joint) == 1 else 'lie'} outside "
         "the simultaneous intervals "
         f"({100 * joint:.1f} % each, Bonferroni over the {m})."
     )
+    # a statistic with an atom at its threshold (a deterministic one, or one that stays
+    # at zero on nearly every fault-free run) cannot be set to the target at all: its
+    # calibration count falls short of the allowed one
+    atoms = [n for n in off if _short_of_target(dets[n])]
+    if atoms:
+        text += (
+            f" Out of reach of the target: {', '.join(f'`{n}`' for n in atoms)} (fewer "
+            "calibration alarms than allowed at the smallest threshold: a statistic that "
+            "is deterministic, or stays at zero on fault-free runs, has no threshold with "
+            "the target rate)."
+        )
+    return text
+
+
+def _short_of_target(d: Mapping[str, Any]) -> bool:
+    """True where the calibration count fell short of the allowed one at some level."""
+    cal = d.get("calibration_alarms") or {}
+    return any(int(c) < int(k) for c, k in cal.values())
 
 
 def markdown_table(doc: Mapping[str, Any]) -> str:
     """The detector table (from the JSON document of the benchmark) as Markdown."""
     s = doc["settings"]
-    # a document written before 0.5 counted every alarm of the restarted detector
+    # a document written before 0.4 counted every alarm of the restarted detector
     firing = s.get("false_alarms", "restart") == "firing"
     how = (
         "one per firing (a false alarm ends it; in brackets, every alarm of the detector "

@@ -17,7 +17,9 @@ class DetectorScore:
 
     ``false_alarms`` is counted as the campaign's ``false_alarms`` setting says (by
     default the fault-free firings a false alarm ended); ``restarted_alarms`` is every
-    alarm of the detector restarted after each, at the same threshold.
+    alarm of the detector restarted after each, at the same threshold;
+    ``calibration_alarms`` is, per noise level, ``[alarms, allowed]`` on the calibration
+    runs (fewer than allowed: the target is out of the statistic's reach).
     """
 
     far_per_hour: float
@@ -36,6 +38,7 @@ class DetectorScore:
     by_condition: dict[str, dict[str, Any]] = field(default_factory=dict)
     by_profile: dict[str, dict[str, Any]] = field(default_factory=dict)
     restarted_alarms: int | None = None
+    calibration_alarms: dict[str, list[int]] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form (the JSON contract's fields first)."""
@@ -50,6 +53,7 @@ class DetectorScore:
             "far_ci_per_hour": list(self.far_ci),
             "false_alarms": self.false_alarms,
             "restarted_alarms": self.restarted_alarms,
+            "calibration_alarms": self.calibration_alarms,
             "early_alarm_runs": self.early_alarm_runs,
             "thresholds": self.thresholds,
             "by_severity": self.by_severity,

@@ -10,7 +10,7 @@ order, so every pooled array below is in the same order whichever scheduler ran 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -73,10 +73,15 @@ class Calibration:
         Per noise level, every detector's threshold for the target rate.
     hours
         The fault-free engine-hours the thresholds were calibrated on.
+    counts
+        Per noise level, every detector's calibration alarms at its threshold and the
+        alarms allowed. Fewer than allowed means the statistic has an atom there (a
+        deterministic or mostly-zero statistic): no threshold gives the target rate.
     """
 
     thresholds: dict[float, dict[str, float]]
     hours: float
+    counts: dict[float, dict[str, tuple[int, int]]] = field(default_factory=dict)
 
 
 def cases_by_condition(
@@ -227,9 +232,11 @@ def calibrate_thresholds(
         label="calibrate",
     )
     thresholds: dict[float, dict[str, float]] = {}
+    counts: dict[float, dict[str, tuple[int, int]]] = {}
     for level in settings.noise_levels:
         mine = [p for p, x in zip(parts, sims, strict=True) if x.condition.noise == level]
         thresholds[level] = {}
+        counts[level] = {}
         for d in designed.designs[level]:
             th = calibrate_threshold(
                 d,
@@ -240,7 +247,9 @@ def calibrate_thresholds(
                 per_firing=settings.false_alarms == "firing",
             )
             thresholds[level][d.name] = th.value
-    return Calibration(thresholds=thresholds, hours=float(sum(p.hours for p in parts)))
+            counts[level][d.name] = (th.count, th.allowed)
+    hours = float(sum(p.hours for p in parts))
+    return Calibration(thresholds=thresholds, hours=hours, counts=counts)
 
 
 def evaluate_runs(

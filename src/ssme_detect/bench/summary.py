@@ -9,7 +9,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -144,6 +144,7 @@ def score_detectors(
     oracle: OracleScore,
     thresholds: dict[float, dict[str, float]],
     settings: CampaignSettings,
+    counts: dict[float, dict[str, tuple[int, int]]] | None = None,
 ) -> DetectorScores:
     """Score every detector: false alarms, delays against the oracle's, misses, ROC.
 
@@ -163,6 +164,9 @@ def score_detectors(
         Per noise level, every detector's threshold (step 3's).
     settings
         The campaign.
+    counts
+        Per noise level, every detector's calibration alarms and the alarms allowed
+        (step 3's), kept in each score.
 
     Returns
     -------
@@ -175,6 +179,9 @@ def score_detectors(
     for name in names:
         per_level = {f"x{lv:g}": thresholds[lv][name] for lv in settings.noise_levels}
         sc, dl, cv = score_detector(name, evals, cases, bind, oracle.delay, per_level, settings)
+        if counts is not None:
+            cal = {f"x{lv:g}": list(counts[lv][name]) for lv in settings.noise_levels}
+            sc = replace(sc, calibration_alarms=cal)
         scores[name] = sc
         delays[name] = [finite_or_none(v) for v in dl]
         curves[name] = cv
