@@ -392,9 +392,22 @@ def test_cache_dir_falls_back_when_home_is_unusable(
 
 
 @pytest.mark.slow
-def test_diagnosis_command_writes_its_measurements(tmp_path: Path) -> None:
-    # a small draw (the defaults take minutes): the numbers are checked in
-    # tests/ssme/test_diagnoser_training.py; here the command, its JSON and its table
+def test_diagnosis_command_writes_its_measurements(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a small draw and small networks (the defaults take minutes; the networks' training
+    # is most of it): the numbers are checked in tests/ssme/test_diagnoser_training.py;
+    # here the command, its JSON and its table
+    import functools
+
+    from ssme_detect.ssme import diagnoser_training
+
+    small = functools.partial(
+        diagnoser_training.DiagnoserSettings,
+        n_nominal=100,
+        diagnoser={"epochs": 150, "n_members": 2},
+    )
+    monkeypatch.setattr(diagnoser_training, "DiagnoserSettings", small)
     out = tmp_path / "diag.json"
     argv = ["diagnosis", "--n-train", "20", "--n-calibration", "20", "--n-test", "5",
             "--n-grid", "2", "--json", str(out)]  # fmt: skip

@@ -191,12 +191,17 @@ def test_a_late_alarm_is_pending(trained, linked_model) -> None:  # type: ignore
 
 
 def test_fitting_is_deterministic_for_a_seed(trained, linked_model) -> None:  # type: ignore[no-untyped-def]
+    # small networks (a tenth of the default epochs): determinism does not depend on
+    # their size, and three default fits would take minutes
     diag, train, cal, test = trained
-    again = fit_diagnoser(train, cal, diag.front_end_, linked_model, seed=SETTINGS.seed)
-    a = diag.diagnose_evidence(test.evidence)
-    b = again.diagnose_evidence(test.evidence)
+    small = {"epochs": 150, "n_members": 2}
+    fits = [fit_diagnoser(train, cal, diag.front_end_, linked_model, seed=s, **small)
+            for s in (3, 3, 4)]  # fmt: skip
+    a, b, other = (f.diagnose_evidence(test.evidence) for f in fits)
     assert [x.activations for x in a] == [x.activations for x in b]
     assert [x.interval for x in a] == [x.interval for x in b]
+    # and the seed is what decides: another one gives other networks
+    assert [x.activations for x in a] != [x.activations for x in other]
 
 
 def test_bad_use_is_a_clear_error(trained) -> None:  # type: ignore[no-untyped-def]
