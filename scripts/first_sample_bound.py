@@ -3,11 +3,13 @@
 The benchmark's oracle knows when a fault starts; on the largest stuck valves it alarms on
 the first sample that carries the fault. A detector that holds the campaign's false-alarm
 rate over every sample cannot do better, on that one sample, than the one-sample test of
-the known signature at the per-sample level (:func:`ssme_detect.bench.oracle.first_sample_power`).
-This prints, for the quick campaign's stuck valves, that sample's Mahalanobis distance and
-the test's power, per deficit and valve; where the power is below one half on most runs, a
-detector's median delay is at least two samples against the oracle's one, a delay ratio of
-2.0 that no outputs-only detector can beat (docs/benchmark.md)::
+the known signature at the per-sample level
+(:func:`ssme_detect.bench.oracle.first_sample_power`). This prints, for the quick
+campaign's stuck valves, that sample's Mahalanobis distance, the test's median power and
+the first-sample alarms it would raise on average (the sum of the powers), per deficit and
+valve; where fewer than half the runs of a deficit can be expected to alarm on their first
+sample, a detector's median delay there is two samples or more against the oracle's one
+(docs/benchmark.md)::
 
     .venv/bin/python scripts/first_sample_bound.py [--seed 0]
 """
@@ -49,15 +51,18 @@ def main() -> int:
         for i, c in enumerate(cases):
             if c.is_stuck and np.isfinite(d[i]):
                 rows[(c.severity, c.label)].append((float(d[i]), float(p1[i])))
-    print(f"quick campaign, seed {args.seed}, {s.target_per_hour:g} false alarms per hour")
-    print("| deficit | valve | runs | first-sample d (min-max) | power P1 (median) | P1 >= 0.5 |")
+    print(f"quick campaign, seed {args.seed}, target {s.target_per_hour:g} false alarm(s) per hour")
+    print(
+        "| deficit | valve | runs | first-sample d (min-max) | power P1 (median) "
+        "| first-sample alarms expected |"
+    )
     print("|---|---|---|---|---|---|")
     for (sev, label), v in sorted(rows.items()):
         d, p1 = np.array(v).T
         print(
             f"| {sev:g} deg | {label.split('-')[0].upper()} | {d.size} "
             f"| {d.min():.2f}-{d.max():.2f} | {np.median(p1):.2f} "
-            f"| {int(np.sum(p1 >= 0.5))} of {d.size} |"
+            f"| {p1.sum():.1f} of {d.size} |"
         )
     return 0
 

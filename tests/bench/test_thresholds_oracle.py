@@ -30,17 +30,22 @@ def _ar_noise(rng: np.random.Generator, shape: tuple[int, int, int]) -> np.ndarr
     return out
 
 
-@pytest.mark.parametrize("test", ["np", "chi2", "cusum", "sprt", "glr"])
-def test_threshold_is_the_smallest_with_at_most_k_alarms(test: str) -> None:
-    rng = np.random.default_rng(3)
-    r = _ar_noise(rng, (300, 200, 2))
+def _design(test: str, r: np.ndarray) -> tuple[DetectorDesign, float, float]:
+    """A design of ``test`` on residuals ``r``, their hours, and a target of 20 alarms."""
     cov = np.cov(r.reshape(-1, 2).T)
     sig = np.broadcast_to(np.eye(2), (10, 2, 2)).copy()
     shifts = (np.array([0.8, 0.0]), np.array([0.0, 0.8]))
     d = DetectorDesign(f"{test}/x", test, "x", cov, shifts if test in ("cusum", "sprt") else (),
                        sig if test == "glr" else None)  # fmt: skip
     hours = r.shape[0] * r.shape[1] * 0.04 / 3600
-    target = 20.0 / hours  # 20 alarms allowed
+    return d, hours, 20.0 / hours  # 20 alarms allowed
+
+
+@pytest.mark.parametrize("test", ["np", "chi2", "cusum", "sprt", "glr"])
+def test_threshold_is_the_smallest_with_at_most_k_alarms(test: str) -> None:
+    rng = np.random.default_rng(3)
+    r = _ar_noise(rng, (300, 200, 2))
+    d, hours, target = _design(test, r)
     k = allowed_alarms(target, hours)
     parts = np.array_split(np.arange(r.shape[0]), 3)
     maxima = [run_maxima(d, r[p]) for p in parts]
@@ -60,13 +65,7 @@ def test_per_firing_threshold_is_the_smallest_with_at_most_k_runs_alarmed(test: 
     # in a transient: restarted, each of them alarms again and again at a threshold set
     # in the noise's tail, so the two counts differ
     r[::60, 40:190, 0] += 2.0
-    cov = np.cov(r.reshape(-1, 2).T)
-    sig = np.broadcast_to(np.eye(2), (10, 2, 2)).copy()
-    shifts = (np.array([0.8, 0.0]), np.array([0.0, 0.8]))
-    d = DetectorDesign(f"{test}/x", test, "x", cov, shifts if test in ("cusum", "sprt") else (),
-                       sig if test == "glr" else None)  # fmt: skip
-    hours = r.shape[0] * r.shape[1] * 0.04 / 3600
-    target = 20.0 / hours
+    d, hours, target = _design(test, r)
     k = allowed_alarms(target, hours)
     th = calibrate_threshold(d, run_maxima(d, r), [], target_per_hour=target, hours=hours,
                              per_firing=True)  # fmt: skip
