@@ -159,3 +159,29 @@ def test_first_sample_power_is_the_one_sample_neyman_pearson_power() -> None:
     stat = e @ (step / var) / z
     # binomial se of a share of 1/2 on 20 000 draws is 0.0035: 4 se
     assert abs(np.mean(stat > z) - 0.5) < 0.014
+
+
+@pytest.mark.parametrize(("cal_hours", "lo", "hi"), [(10.0, 0.08, 1.0), (40.0, 0.0, 0.07)])
+def test_four_times_the_hours_keep_the_count_within_its_garwood_interval(
+    cal_hours: float, lo: float, hi: float
+) -> None:
+    # The campaign's rule on a continuous statistic: the threshold lies just above the
+    # (k+1)-th largest of the calibration runs' maxima, k = floor(1/h x cal_hours); the
+    # false alarms are then counted on 10 h of other runs (16 s runs, as the quick
+    # campaign's). Only the maxima's ranks matter, so uniform maxima stand for any.
+    from ssme_detect.bench.metrics import garwood_rate
+
+    rng = np.random.default_rng(8)
+    runs_per_hour = 3600.0 / 15.6  # valid seconds per run after the burn-in
+    n_cal, n_cnt = round(cal_hours * runs_per_hour), round(10.0 * runs_per_hour)
+    k = allowed_alarms(1.0, cal_hours)
+    misses = []
+    for _ in range(600):
+        h, _count = firing_threshold(rng.random(n_cal), k)
+        n = int(np.sum(rng.random(n_cnt) >= h))
+        r = garwood_rate(n, 10.0)
+        misses.append(not r.lo <= 1.0 <= r.hi)
+    share = float(np.mean(misses))
+    # measured 0.117 at 10 h and 0.044 at 40 h (a Poisson count at the exact rate: 0.024);
+    # binomial se on 600 draws <= 0.013: the bounds sit 3 se from those values
+    assert lo <= share <= hi

@@ -27,8 +27,10 @@ A threshold set where at most :math:`k = \lfloor\lambda T_c\rfloor` calibration 
 fire sits at an order statistic of the runs' maxima, so the rate it gives on fresh runs
 scatters by about :math:`1/\sqrt{k+1}` of the target (30 % at :math:`k = 10`), on top of
 the counting set's own Poisson scatter. The calibration set is therefore four times the
-counting set by default: at :math:`k = 40` the count on 10 h lies within its Garwood 95 %
-interval of the target about as often as a Poisson count at the true rate would.
+counting set by default: with 10 h counted, the Garwood 95 % interval of the count
+excludes the target for about 4 % of the detectors at :math:`k = 40`, against 12 % at
+:math:`k = 10` (and 2 % for a Poisson count at the exact rate; the Monte Carlo of
+``tests/bench/test_thresholds_oracle.py``).
 """
 
 from __future__ import annotations
@@ -202,9 +204,10 @@ class CampaignSettings:
         run holds at most one and the rate is the firings cut short per engine-hour of
         scheduled firing; the runs are independent, so the count is a sum of independent
         Bernoulli variables and its Garwood interval holds. ``"restart"``: the detector
-        restarts after each alarm and every alarm counts (the ARL convention); where a
-        model's error persists through a transient the alarms come in clusters, and the
-        count scatters far more than a Poisson one (docs/benchmark.md).
+        restarts after each alarm and every alarm counts (the ARL convention); a detector
+        that re-alarms through one excursion then counts a cluster, which the Garwood
+        interval does not allow for (in the quick campaign the two counts differ by at
+        most one alarm for every detector; docs/benchmark.md).
     design_deficit_deg
         Valve deficit [deg] the CUSUM and SPRT are designed to detect, or several: the
         banks then hold one member per valve and deficit (a multi-chart CUSUM, whose
