@@ -99,7 +99,7 @@ def test_rate_check_names_the_detectors_whose_interval_misses_the_target() -> No
 
     # at 1/h over 10 h: 10 is on target, 0 (0-0.37/h) and 25 (1.62-3.69/h) miss it, and
     # both miss it at the simultaneous level of three too (98.3 %: 0-0.48/h, 1.46-3.98/h)
-    doc = {"settings": {"target_per_hour": 1.0}, "engine_hours": hours,
+    doc = {"settings": {"target_per_hour": 1.0, "false_alarms": "firing"}, "engine_hours": hours,
            "detectors": {"a": det(10), "b": det(0), "c": det(25)}}  # fmt: skip
     text = rate_check(doc)
     assert text.startswith("False alarms against the target: 2 of 3 detectors' 95 % intervals")
@@ -111,5 +111,8 @@ def test_rate_check_names_the_detectors_whose_interval_misses_the_target() -> No
     doc["detectors"]["c"]["calibration_alarms"] = {"x1": [40, 40]}
     tail = rate_check(doc).split(" Out of reach of the target: ")[1]
     assert tail.startswith("`b` (fewer calibration alarms than allowed")
+    # restarted after each alarm, a count may step past the allowed one: not a sign
+    doc["settings"]["false_alarms"] = "restart"
+    assert "Out of reach" not in rate_check(doc)
     doc["detectors"] = {"a": det(10)}
     assert "0 of 1 detectors' 95 % intervals exclude 1/h (none;" in rate_check(doc)

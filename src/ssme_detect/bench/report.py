@@ -61,9 +61,11 @@ def rate_check(doc: Mapping[str, Any]) -> str:
         f"({100 * joint:.1f} % each, Bonferroni over the {m})."
     )
     # a statistic with an atom at its threshold (a deterministic one, or one that stays
-    # at zero on nearly every fault-free run) cannot be set to the target at all: its
-    # calibration count falls short of the allowed one
-    atoms = [n for n in off if _short_of_target(dets[n])]
+    # at zero on nearly every fault-free run) cannot be set to the target at all: counted
+    # once per firing, its calibration count falls short of the allowed one (restarted,
+    # a continuous statistic's count may also step past it, so the test does not apply)
+    firing = doc["settings"].get("false_alarms", "restart") == "firing"
+    atoms = [n for n in off if firing and _short_of_target(dets[n])]
     if atoms:
         text += (
             f" Out of reach of the target: {', '.join(f'`{n}`' for n in atoms)} (fewer "
