@@ -203,9 +203,10 @@ def test_cli_quick_contract(
     for name in ("cusum/dy2", "glr/kalman", "redline", "cmd-vs-pos"):
         d = doc["detectors"][name]
         assert set(CONTRACT) <= set(d)
-        # calibrated at 1/h on other seeds (at most 3 of them in 3 h): the count on 3 h is
-        # about Poisson(3-4); 12 or more (4/h) has a chance below 1e-3 and would mean a
-        # broken calibration
+        # calibrated at 1/h on other seeds (at most 3 of them in 3 h): the count on 3 h
+        # averages 4, and 12 or more (4/h) has a chance of about 2 % per detector (Monte
+        # Carlo of the threshold's order statistic and the count); far beyond it would
+        # mean a broken calibration (the campaign is seeded: this draw is fixed)
         assert d["far_per_hour"] < 4.0
     assert "mae_deg" in doc["severity"]
     assert {"accuracy", "confusion"} <= set(doc["isolation"])

@@ -29,11 +29,11 @@ def _f(v: Any, fmt: str = "{:.2f}") -> str:
 def rate_check(doc: Mapping[str, Any]) -> str:
     r"""Which detectors' false-alarm counts are consistent with the target, in one sentence.
 
-    A count's Garwood 95 % interval misses the true rate 5 % of the time, so among
-    :math:`M` detectors about :math:`0.05\,M` miss the target by chance even where every
-    threshold is exact; the sentence also gives the count outside the simultaneous
-    (Bonferroni) intervals at level :math:`1 - 0.05/M`, which hold for all :math:`M` at once
-    with probability at least 95 %.
+    A count's Garwood 95 % interval misses the true rate at most 5 % of the time (it is
+    conservative), so among :math:`M` detectors up to about :math:`0.05\,M` miss the target
+    by chance even where every threshold is exact; the sentence also gives the count
+    outside the simultaneous (Bonferroni) intervals at level :math:`1 - 0.05/M`, which
+    hold for all :math:`M` at once with probability at least 95 %.
     """
     target = float(doc["settings"]["target_per_hour"])
     hours = float(doc["engine_hours"])
@@ -55,7 +55,7 @@ def rate_check(doc: Mapping[str, Any]) -> str:
     names = ", ".join(f"`{n}`" for n in off) if off else "none"
     text = (
         f"False alarms against the target: {len(off)} of {m} detectors' 95 % intervals "
-        f"exclude {target:g}/h ({names}; about {0.05 * m:.1f} would by chance with exact "
+        f"exclude {target:g}/h ({names}; up to {0.05 * m:.1f} would by chance with exact "
         f"thresholds); {len(off_joint)} {'lies' if len(off_joint) == 1 else 'lie'} outside "
         "the simultaneous intervals "
         f"({100 * joint:.1f} % each, Bonferroni over the {m})."

@@ -126,7 +126,7 @@ def simulate_runs(
     """
     return map_conditions(
         simulate_condition,
-        [(c, i, by_cond[c.key], settings, N_PILOT) for i, c in enumerate(settings.conditions())],
+        [(c, i, by_cond[c.key], settings) for i, c in enumerate(settings.conditions())],
         n_jobs=n_jobs,
         label="simulate",
     )

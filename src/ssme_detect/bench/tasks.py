@@ -52,14 +52,13 @@ def simulate_condition(
     index: int,
     cases: Sequence[BenchCase],
     settings: CampaignSettings,
-    n_pilot: int,
 ) -> ConditionRuns:
     """Integrate the condition's fault-free run and its fault runs; draw the pilot runs
-    (the first ``n_pilot`` pilot seeds) that the designs are fitted on."""
+    (:data:`~ssme_detect.bench.campaign.PILOT_RUNS`) that the designs are fitted on."""
     with _one_thread():
         truth = nominal_truth(cond, settings)
         faults = fault_runs(cond, cases, settings, truth) if cases else None
-        seeds = nominal_seeds(settings, "pilot", index)[:n_pilot]
+        seeds = nominal_seeds(settings, "pilot", index)
         pilot = nominal_runs(cond, settings, seeds, truth)
     return ConditionRuns(cond, index, truth, faults, pilot)
 
