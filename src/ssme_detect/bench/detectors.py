@@ -18,6 +18,12 @@ designs use only fault-free data and the linked model:
 ``glr/<src>``
     The GLR for a step of unknown size on the two valves (:math:`q = 2`), with the
     dynamic signature :math:`G(i)` over ``glr_window`` candidate onsets.
+``bind/dy2c``
+    The binding test (:class:`~ssme_detect.bench.binding.BindingCUSUM`) on ``dy2c``: a
+    member per valve and ``design_deficit_deg`` whose expected trace follows the
+    command, as a valve that may not open above where it bound would leave it, through
+    the model's dynamic signature :math:`G(i)` at the grid point nearest the request
+    (:data:`~ssme_detect.bench.sources.BINDING_GRID_STEPS`), whitened per sample.
 ``redline``
     Limits on each output about its trim value at the request (the ``static`` source),
     :math:`\max_i |y_i - y_{0,i}(r)|/\sigma_i > c`.
@@ -45,7 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ssme_detect.bench.sources import MODEL_SOURCES, SourceModels
+from ssme_detect.bench.binding import BindingCUSUM, schedule_grid
+from ssme_detect.bench.sources import BINDING_GRID_STEPS, MODEL_SOURCES, SourceModels
 from ssme_detect.core.errors import ConfigError
 from ssme_detect.detect.bank import DetectorBank
 from ssme_detect.detect.base import SequentialDetector
@@ -99,6 +106,8 @@ class DetectorDesign:
     members
         A name per shift (``"opov"``, or ``"opov@0.1deg"`` with several deficits); the
         valves' names by default.
+    deficits
+        The binding test's deficits [deg] (its step signature is ``signature``).
     """
 
     name: str
@@ -108,6 +117,7 @@ class DetectorDesign:
     shifts: tuple[np.ndarray, ...] = ()
     signature: np.ndarray | None = None
     members: tuple[str, ...] = ()
+    deficits: tuple[float, ...] = ()
 
     def build(self, threshold: float, *, restart: bool = True) -> SequentialDetector:
         """The detector with ``threshold`` (its statistic's units)."""
@@ -126,6 +136,10 @@ class DetectorDesign:
                 for nu in self.shifts
             ]
             return DetectorBank(members, names=self.members or _VALVES, restart=restart)
+        if self.test == "bind":
+            if self.signature is None:
+                raise ConfigError(f"{self.name}: a binding design needs a signature; got None")
+            return BindingCUSUM(self.signature, self.deficits, h, restart=restart)
         if self.test == "glr":
             if self.signature is None:
                 raise ConfigError(f"{self.name}: a GLR design needs a signature; got None")
@@ -159,6 +173,14 @@ def signatures(models: SourceModels, window: int) -> dict[str, np.ndarray]:
         y[0, :run_in] = y0
         g[:, :, j] = models.kalman.run(cmd, y, sched).innovations[0, run_in:]
     out["kalman"] = g
+    # dy2's signature at every point of the binding test's grid
+    grid = schedule_grid(lm.hull_lo, lm.hull_hi, np.asarray(BINDING_GRID_STEPS))
+    out["bind"] = np.stack(
+        [
+            fault_signature(lm, window=window, kind="input", residual="model", r=point)
+            for point in grid
+        ]
+    )
     if models.conditional is not None:
         # dy2's signature whitened in the design point's steady cell
         at = np.concatenate([r, np.zeros_like(r)])
@@ -184,12 +206,18 @@ def design_detectors(
         if isinstance(design_deficit_deg, tuple | list)
         else (design_deficit_deg,)
     )
-    covs = {name: _cov(arr) for name, arr in fault_free.items()}
+    covs = {name: _cov(arr) for name, arr in fault_free.items() if name != "dy2b"}
     sigs = signatures(models, window)
     designs: list[DetectorDesign] = []
     for src in MODEL_SOURCES:
         if src in covs:
             designs += _tests_on(src, TESTS, covs[src], sigs[src], deficits)
+    if "dy2b" in fault_free and "dy2c" in covs:
+        designs.append(
+            DetectorDesign(
+                "bind/dy2c", "bind", "dy2b", covs["dy2c"], signature=sigs["bind"], deficits=deficits
+            )
+        )
     designs.append(DetectorDesign("redline", "np", "static", covs["static"]))
     designs.append(DetectorDesign("cmd-vs-pos", "np", "cmdpos", covs["cmdpos"]))
     tests = tuple(name.split("/")[0] for name in REFERENCES)

@@ -16,12 +16,17 @@ For each run (:class:`~ssme_detect.bench.runs.RunArrays`):
     Valve command minus measured position, per valve (the real engine measures valve
     positions).
 ``dy2c``
-    ``dy2`` whitened by the bias and covariance of its own cell of the operating
+    ``dy2`` less the model's error predicted from the request's moves over the last
+    :data:`REQUEST_MEMORY_S` (:class:`~ssme_detect.bench.request_error.RequestErrorModel`),
+    then whitened by the bias and covariance of its own cell of the operating
     condition (:class:`~ssme_detect.detect.conditional.ConditionalStats`): the requested
     power in 5 % bins and whether it fell, held or rose over the last
     :data:`RATE_MEMORY_S` (:data:`CONDITION_EDGES`), learnt on the fault-free design
     runs. Where the model fits (the steady holds) the tests see the sensor noise alone;
-    in the transients they see the model's error as noise.
+    in the transients they see what the prediction leaves of the model's error as noise.
+``dy2b``
+    ``dy2c`` with the valve commands and each sample's whitening :math:`L_k^{-1}` beside
+    it: what the binding test reads (:func:`~ssme_detect.bench.binding.binding_source`).
 ``oracle``
     The measurement minus the noise-free fault-free trajectory, :math:`y - y^{nom}`:
     exactly the fault's effect plus white sensor noise. Only the oracle may use it.
@@ -31,11 +36,13 @@ Samples before ``burn_in_s`` are NaN (left out of every test).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from ssme_detect.bench.binding import binding_source, grid_index
+from ssme_detect.bench.request_error import RequestErrorModel
 from ssme_detect.bench.runs import RunArrays
 from ssme_detect.core.errors import ConfigError
 from ssme_detect.detect.conditional import ConditionalStats, condition_features
@@ -46,14 +53,17 @@ from ssme_detect.ident.linked import LinkedModel
 from ssme_detect.residuals.generators import StateSpaceModel, StateVariableFilter
 
 __all__ = [
+    "BINDING_GRID_STEPS",
     "CONDITION_EDGES",
     "KALMAN_Q_GRID",
     "MODEL_SOURCES",
     "RATE_MEMORY_S",
+    "REQUEST_MEMORY_S",
     "SourceModels",
     "conditions",
     "fit_conditional",
     "fit_kalman",
+    "fit_request_error",
     "residual_sources",
 ]
 
@@ -68,18 +78,26 @@ CONDITION_EDGES: tuple[tuple[float, ...], ...] = (
 )
 #: Window of the schedule's rate in the cells of ``dy2c`` [s].
 RATE_MEMORY_S = 1.0
+#: Memory of the request-driven prediction of the model's error in ``dy2c`` [s].
+REQUEST_MEMORY_S = 2.0
+#: Steps of the grid of operating points the binding test's signatures are taken at
+#: (requested power [%], MR), over the linked model's operating range.
+BINDING_GRID_STEPS: tuple[float, float] = (3.0, 0.25)
 #: Candidate process-noise levels :math:`q` of the Kalman filter.
 KALMAN_Q_GRID: tuple[float, ...] = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
 
 
 @dataclass(frozen=True, eq=False)
 class SourceModels:
-    """The linked model, the Kalman filter and the conditional statistics of ``dy2``
-    the sources are computed with (without ``conditional`` there is no ``dy2c``)."""
+    """The linked model, the Kalman filter, and the request-driven error prediction and
+    conditional statistics of ``dy2`` the sources are computed with (without
+    ``conditional`` there is no ``dy2c``; without ``request_error`` ``dy2c`` whitens
+    ``dy2`` itself)."""
 
     linked: LinkedModel
     kalman: ScheduledKalman
     conditional: ConditionalStats | None = None
+    request_error: RequestErrorModel | None = None
 
 
 def conditions(sched: np.ndarray, dt: float) -> np.ndarray:
@@ -87,18 +105,42 @@ def conditions(sched: np.ndarray, dt: float) -> np.ndarray:
     return condition_features(sched, dt, RATE_MEMORY_S)
 
 
-def fit_conditional(
+def _dy2(
     linked: LinkedModel, runs: Sequence[RunArrays], dt: float, burn_in_s: float
-) -> ConditionalStats:
-    """The cells' bias and covariance of ``dy2`` on fault-free ``runs``."""
-    stats = ConditionalStats(CONDITION_EDGES, min_samples=200)
+) -> Iterator[tuple[RunArrays, np.ndarray]]:
     gen = StateSpaceModel(linked)
     k = round(burn_in_s / dt)
-    res = []
-    cond = []
     for run in runs:
         r = gen.run(run.u, run.y, run.sched).residual
         r[:, :k] = np.nan
+        yield run, r
+
+
+def fit_request_error(
+    linked: LinkedModel, runs: Sequence[RunArrays], dt: float, burn_in_s: float
+) -> RequestErrorModel:
+    """The request-driven prediction of ``dy2`` on fault-free ``runs`` (after the burn-in)."""
+    pairs = list(_dy2(linked, runs, dt, burn_in_s))
+    return RequestErrorModel(REQUEST_MEMORY_S).fit(
+        [r for _, r in pairs], [run.sched for run, _ in pairs], dt
+    )
+
+
+def fit_conditional(
+    linked: LinkedModel,
+    runs: Sequence[RunArrays],
+    dt: float,
+    burn_in_s: float,
+    request_error: RequestErrorModel | None = None,
+) -> ConditionalStats:
+    """The cells' bias and covariance of ``dy2`` (less ``request_error``'s prediction) on
+    fault-free ``runs``."""
+    stats = ConditionalStats(CONDITION_EDGES, min_samples=200)
+    res = []
+    cond = []
+    for run, r in _dy2(linked, runs, dt, burn_in_s):
+        if request_error is not None:
+            r = r - request_error.predict(run.sched, dt)
         res.append(r.reshape(-1, r.shape[-1]))
         c = np.broadcast_to(conditions(run.sched, dt), (*r.shape[:2], 2 * run.sched.shape[-1]))
         cond.append(c.reshape(-1, c.shape[-1]))
@@ -149,6 +191,15 @@ def fit_kalman(
     return ScheduledKalman(linked, best[1], r_cov), best[1]
 
 
+def _whitening(stats: ConditionalStats, condition: np.ndarray) -> np.ndarray:
+    """Each sample's :math:`L_{c(k)}^{-1}` ``(..., p, p)`` (NaN outside every cell)."""
+    inv = np.linalg.inv(stats.chol_)
+    cell = stats.cells(condition)
+    out = inv[np.maximum(cell, 0)]
+    out[cell < 0] = np.nan
+    return out
+
+
 def residual_sources(
     runs: RunArrays, models: SourceModels, dt: float, burn_in_s: float
 ) -> dict[str, np.ndarray]:
@@ -158,15 +209,17 @@ def residual_sources(
     dy2 = StateSpaceModel(lm).run(runs.u, runs.y, runs.sched).residual
     kal = models.kalman.run(runs.u, runs.y, runs.sched).innovations
     y0 = lm.scheduled(runs.sched[0]).y0
-    out = {
-        "dy1": dy1,
-        "dy2": dy2,
-        "kalman": kal,
-        **(
-            {"dy2c": models.conditional.transform(dy2, conditions(runs.sched, dt))}
-            if models.conditional is not None
-            else {}
-        ),
+    corrected = (
+        dy2 if models.request_error is None else dy2 - models.request_error.predict(runs.sched, dt)
+    )
+    out = {"dy1": dy1, "dy2": dy2, "kalman": kal}
+    if models.conditional is not None:
+        cond = conditions(runs.sched, dt)
+        out["dy2c"] = models.conditional.transform(corrected, cond)
+        point = grid_index(runs.sched, lm.hull_lo, lm.hull_hi, np.asarray(BINDING_GRID_STEPS))
+        white = _whitening(models.conditional, cond)
+        out["dy2b"] = binding_source(out["dy2c"], runs.u, white, point)
+    out |= {
         "static": runs.y - y0[None],
         "cmdpos": runs.u - runs.pos,
         "oracle": runs.y - runs.y_nominal[None],

@@ -18,7 +18,13 @@ from ssme_detect.bench.campaign import PILOT_RUNS, BenchCase, CampaignSettings
 from ssme_detect.bench.detectors import DetectorDesign, design_detectors
 from ssme_detect.bench.scheduling import map_conditions
 from ssme_detect.bench.scoring import noise_variance
-from ssme_detect.bench.sources import SourceModels, fit_conditional, fit_kalman, residual_sources
+from ssme_detect.bench.sources import (
+    SourceModels,
+    fit_conditional,
+    fit_kalman,
+    fit_request_error,
+    residual_sources,
+)
 from ssme_detect.bench.tasks import (
     ConditionRuns,
     EvaluationPart,
@@ -161,8 +167,9 @@ def design_detectors_per_level(
         pilots = [x.pilot for x in sims if x.condition.noise == level]
         kf, q = fit_kalman(linked, pilots, level)
         kalman_q[f"x{level:g}"] = q
-        cond = fit_conditional(linked, pilots, settings.dt, settings.burn_in_s)
-        models[level] = SourceModels(linked, kf, cond)
+        err = fit_request_error(linked, pilots, settings.dt, settings.burn_in_s)
+        cond = fit_conditional(linked, pilots, settings.dt, settings.burn_in_s, err)
+        models[level] = SourceModels(linked, kf, cond, err)
         srcs = [residual_sources(p, models[level], settings.dt, settings.burn_in_s) for p in pilots]
         pooled = {k: np.concatenate([x[k] for x in srcs]) for k in srcs[0]}
         designs[level] = design_detectors(
