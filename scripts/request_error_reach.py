@@ -1,7 +1,7 @@
 """How much of the linked model's error the request-driven prediction removes, and on a
 profile it never saw.
 
-``dy2c`` subtracts :class:`ssme_detect.bench.request_error.RequestErrorModel`, fitted on
+``dy2c`` subtracts :class:`ssme_detect.detect.RequestErrorModel`, fitted on
 the benchmark's pilot runs (fault-free, every profile of the quick campaign). This prints,
 for each transient profile, the model's error on its noise-free fault-free run (the dy2
 residual there) left by the prediction, as a share of the error without it, summed over

@@ -17,7 +17,7 @@ For each run (:class:`~ssme_detect.bench.runs.RunArrays`):
     positions).
 ``dy2c``
     ``dy2`` less the model's error predicted from the request's moves over the last
-    :data:`REQUEST_MEMORY_S` (:class:`~ssme_detect.bench.request_error.RequestErrorModel`),
+    :data:`REQUEST_MEMORY_S` (:class:`~ssme_detect.detect.request_error.RequestErrorModel`),
     then whitened by the bias and covariance of its own cell of the operating
     condition (:class:`~ssme_detect.detect.conditional.ConditionalStats`): the requested
     power in 5 % bins and whether it fell, held or rose over the last
@@ -42,11 +42,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ssme_detect.bench.binding import binding_source, grid_index
-from ssme_detect.bench.request_error import RequestErrorModel
 from ssme_detect.bench.runs import RunArrays
 from ssme_detect.core.errors import ConfigError
 from ssme_detect.detect.conditional import ConditionalStats, condition_features
 from ssme_detect.detect.kalman_scheduled import ScheduledKalman
+from ssme_detect.detect.request_error import RequestErrorModel
 from ssme_detect.engine.plant import PAPER_OUTPUTS
 from ssme_detect.engine.sensors import DEFAULT_NOISE
 from ssme_detect.ident.linked import LinkedModel

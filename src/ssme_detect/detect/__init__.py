@@ -15,6 +15,7 @@ from ssme_detect.detect.gaussian import GaussianShift, cholesky_factor, whiten
 from ssme_detect.detect.glr import GLR, GLREstimate
 from ssme_detect.detect.kalman import InnovationsResult, KalmanInnovations, MMAEResult, mmae_bank
 from ssme_detect.detect.mewma import MEWMA, mewma_arl0, mewma_threshold_for_arl0
+from ssme_detect.detect.request_error import RequestErrorModel
 from ssme_detect.detect.signature import fault_signature
 from ssme_detect.detect.sprt import SPRT, SPRTDecisions, wald_asn
 from ssme_detect.detect.store import load_detector, save_detector
@@ -36,6 +37,7 @@ __all__ = [
     "MMAEResult",
     "NPThreshold",
     "RateCalibration",
+    "RequestErrorModel",
     "SPRTDecisions",
     "SequentialDetector",
     "calibrate_rate",
