@@ -8,9 +8,12 @@ test run leaves nothing behind.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import tempfile
+from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -25,6 +28,19 @@ def pytest_configure(config: pytest.Config) -> None:
 
 def pytest_unconfigure(config: pytest.Config) -> None:
     shutil.rmtree(_CACHE, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def identify_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
+    """``ssme-detect identify`` run once per session: its JSON and its folder (the linked
+    model is ``model.sdm`` there); the identification tests and the shipped-model check
+    share it."""
+    from ssme_detect.cli import main
+
+    d = tmp_path_factory.mktemp("identify")
+    rc = main(["identify", "--out", str(d / "model.sdm"), "--json", str(d / "out.json")])
+    assert rc == 0
+    return json.loads((d / "out.json").read_text()), d
 
 
 @pytest.fixture(scope="session")

@@ -10,13 +10,11 @@ NRMSE = RMS error / range of the output over the profile. The run is determinist
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from ssme_detect.cli import main
 from ssme_detect.engine.plant import PAPER_OUTPUTS
 from ssme_detect.ident.linked import LinkedModel
 
@@ -24,11 +22,8 @@ pytestmark = pytest.mark.slow  # minutes of simulation: make test-fast skips it
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
-    d = tmp_path_factory.mktemp("identify")
-    rc = main(["identify", "--out", str(d / "model.sdm"), "--json", str(d / "out.json")])
-    assert rc == 0
-    return json.loads((d / "out.json").read_text()), d
+def run(identify_run: tuple[dict[str, Any], Path]) -> tuple[dict[str, Any], Path]:
+    return identify_run
 
 
 def test_contract(run: tuple[dict[str, Any], Path]) -> None:

@@ -12,13 +12,14 @@ and commit ``src/ssme_detect/shipped/``.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from ssme_detect.core.cache import SHIPPED, cache_key
 from ssme_detect.core.fingerprint import code_fingerprint, module_closure
 from ssme_detect.ident.linked import LinkedModel
 from ssme_detect.ssme.diagnoser_training import DIAGNOSER_CODE, DiagnoserSettings
 from ssme_detect.ssme.engine_residuals import LINKED_CODE
-from ssme_detect.ssme.identification import IdentificationSettings, identify_linked
+from ssme_detect.ssme.identification import IdentificationSettings
 
 REMAKE = "run `.venv/bin/python scripts/make_shipped_models.py` (about 4 min) and commit it"
 
@@ -40,10 +41,11 @@ def test_the_shipped_models_are_current() -> None:
     assert have == want, f"shipped {have}, the current code keys {want}: {REMAKE}"
 
 
-def test_the_shipped_linked_model_is_what_identification_gives_here() -> None:
+@pytest.mark.slow  # it identifies the model (the session's `ssme-detect identify` run)
+def test_the_shipped_linked_model_is_what_identification_gives_here(identify_run) -> None:  # type: ignore[no-untyped-def]
     # the key says the code is the same; this says the machine agrees to rounding
     shipped = LinkedModel.load(SHIPPED / f"{_keys()['linked']}.sdm")
-    fresh = identify_linked()
+    fresh = LinkedModel.load(identify_run[1] / "model.sdm")
     assert shipped.structure.indices == fresh.structure.indices
     np.testing.assert_allclose(shipped.coef, fresh.coef, rtol=1e-6, atol=1e-9 * np.abs(
         fresh.coef).max())  # fmt: skip
