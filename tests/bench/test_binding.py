@@ -83,8 +83,11 @@ def test_bad_designs_are_refused() -> None:
         impulse_response(np.zeros((3, 2)))
     with pytest.raises(ConfigError, match="deficits must be positive"):
         BindingCUSUM(STEP, [0.0], threshold=1.0)
-    with pytest.raises(ConfigError, match="threshold must be a positive"):
-        BindingCUSUM(STEP, [1.0], threshold=-1.0)
+    with pytest.raises(ConfigError, match="step must be finite"):
+        impulse_response(np.zeros((2, 3, 3, 2, 2)))
+    for bad in (-1.0, float("nan"), "8", True):
+        with pytest.raises(ConfigError, match="threshold must be a positive"):
+            BindingCUSUM(STEP, [1.0], threshold=bad)  # type: ignore[arg-type]
 
 
 def test_on_the_engine_the_hypothesis_is_the_stuck_valves_trace() -> None:

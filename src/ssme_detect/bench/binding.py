@@ -52,7 +52,7 @@ __all__ = ["BindingCUSUM", "binding_source", "grid_index", "impulse_response", "
 def impulse_response(step: np.ndarray) -> np.ndarray:
     """:math:`h_j = G(j) - G(j-1)` ``(..., W, p, m)`` of step signatures ``(..., W, p, m)``."""
     g = np.asarray(step, dtype=np.float64)
-    if g.ndim < 3 or g.shape[-3] < 1 or not np.all(np.isfinite(g)):
+    if g.ndim not in (3, 4) or g.shape[-3] < 1 or not np.all(np.isfinite(g)):
         raise ConfigError(
             f"step must be finite (W, p, m) or (points, W, p, m) signatures; got {describe(step)}"
         )
@@ -125,7 +125,8 @@ class BindingCUSUM(SequentialDetector):
         d = np.asarray(list(deficits), dtype=np.float64)
         if d.ndim != 1 or d.size == 0 or not np.all(np.isfinite(d) & (d > 0)):
             raise ConfigError(f"deficits must be positive numbers; got {describe(deficits)}")
-        if not np.isfinite(threshold) or threshold <= 0:
+        real = isinstance(threshold, int | float | np.floating)
+        if isinstance(threshold, bool) or not real or not np.isfinite(threshold) or threshold <= 0:
             raise ConfigError(f"threshold must be a positive number; got {describe(threshold)}")
         self.p, self.m, self.window = p, m, w
         #: member j: valve valves_[j], deficit deficits_[j]
