@@ -78,6 +78,19 @@ def test_alarms_restart_and_streaming_equals_batch() -> None:
     assert batch.statistic[0, after] < 8.0  # restarted from zero
 
 
+def test_a_source_of_mismatched_parts_is_refused() -> None:
+    z = np.zeros((2, 10, 1))
+    with pytest.raises(ConfigError, match="cmd must have the 10 samples of z"):
+        binding_source(z, np.zeros((2, 9, 1)), np.ones((10, 1, 1)), np.zeros(10))
+    with pytest.raises(ConfigError, match="point must have the 10 samples of z"):
+        binding_source(z, np.zeros((10, 1)), np.ones((10, 1, 1)), np.zeros((3, 10)))
+    assert binding_source(z, np.zeros((10, 1)), np.ones((1, 10, 1, 1)), np.zeros(10)).shape == (
+        2,
+        10,
+        4,
+    )
+
+
 def test_bad_designs_are_refused() -> None:
     with pytest.raises(ConfigError, match="step must be finite"):
         impulse_response(np.zeros((3, 2)))

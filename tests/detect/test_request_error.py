@@ -57,6 +57,10 @@ def test_bad_input_is_refused_by_name() -> None:
         model.fit([res], [sched, sched], DT)
     with pytest.raises(DataError, match=r"residuals\[0\] must be \(R, N, p\) with the N = 50"):
         model.fit([res[:, :40]], [sched], DT)
+    with pytest.raises(
+        DataError, match=r"scheds\[0\] must be \(N, c\), \(1, N, c\) or one schedule per run"
+    ):
+        model.fit([res], [np.concatenate([sched, sched[:1]])], DT)
     with pytest.raises(DataError, match="sched must be a finite"):
         model.fit([res], [np.full((2, 50, 2), np.nan)], DT)
     model.fit([res], [sched], DT)

@@ -86,7 +86,21 @@ def binding_source(
     per-sample whitening :math:`L_k^{-1}` ``(R, N, p, p)`` and the grid point of the
     request ``(R, N)``, side by side ``(R, N, p + m + p^2 + 1)`` (all but :math:`z`
     broadcast over the runs)."""
+    if np.ndim(z) != 3:
+        raise ConfigError(f"z must be a (R, N, p) residual; got {describe(z)}")
     r, n, p = z.shape
+    for name, arr, tail in (("cmd", cmd, 1), ("linv", linv, 2), ("point", point, 0)):
+        shape = np.shape(arr)
+        lead = shape[: len(shape) - tail]
+        if (
+            len(lead) > 2
+            or lead[-1:] not in ((n,), ())
+            or (len(lead) == 2 and lead[0] not in (1, r))
+        ):
+            raise ConfigError(
+                f"{name} must have the {n} samples of z (shared or one per run); got "
+                f"{describe(arr)}"
+            )
     c = np.broadcast_to(cmd, (r, n, np.shape(cmd)[-1]))
     lk = np.broadcast_to(linv, (r, n, p, p)).reshape(r, n, p * p)
     pt = np.broadcast_to(np.asarray(point, dtype=np.float64), (r, n))[..., None]

@@ -95,6 +95,11 @@ class RequestErrorModel:
                     f"residuals[{i}] must be (R, N, p) with the N = {x.shape[-2]} samples of "
                     f"its schedule; got {describe(r)}"
                 )
+            if x.ndim == 3 and x.shape[0] not in (1, res.shape[0]):
+                raise DataError(
+                    f"scheds[{i}] must be (N, c), (1, N, c) or one schedule per run of "
+                    f"residuals[{i}] ({res.shape[0]}); got {describe(sc)}"
+                )
             x = np.broadcast_to(x, (*res.shape[:2], x.shape[-1]))
             ok = np.all(np.isfinite(res), axis=-1)
             xs.append(x[ok])
