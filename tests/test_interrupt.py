@@ -16,13 +16,21 @@ from pathlib import Path
 
 import pytest
 
+# the command as a terminal starts it: a test run launched in the background of a script
+# inherits SIGINT ignored (POSIX), and an interpreter started so keeps it ignored, so the
+# child restores Python's own handler before it runs the command line
+_CLI = (
+    "import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "runpy.run_module('ssme_detect.cli', run_name='__main__')"
+)
+
 
 def _interrupt(
     argv: list[str], cwd: Path, started: str, timeout: float = 240.0, wait_s: float = 0.0
 ) -> tuple[int, str]:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ssme_detect.cli", *argv], cwd=cwd, env=env,
+        [sys.executable, "-c", _CLI, *argv], cwd=cwd, env=env,
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
     assert proc.stderr is not None

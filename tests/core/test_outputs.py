@@ -365,8 +365,14 @@ def test_ctrl_c_during_the_commit_waits_for_it_and_cleans_up(
         monkeypatch.setattr(os, "replace", interrupted_replace)
 
     committed_outputs(reset=True)
-    with pytest.raises(KeyboardInterrupt):
-        _in_plan(plan, work)
+    # Python's own SIGINT handler, as in a terminal (a run launched in the background of a
+    # script inherits SIGINT ignored)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _in_plan(plan, work)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     monkeypatch.setattr(os, "replace", real_replace)
     assert '"new": 1' in (tmp_path / "x.json").read_text()
     assert (tmp_path / "rep" / "old.md").read_text() == "new"
