@@ -125,3 +125,26 @@ def test_the_schedule_keyword_and_its_old_name(linked_model) -> None:  # type: i
         gen.run(u, y, sched, r=sched)
     with pytest.raises(DataError, match="schedule \\(the scheduling variables"):
         gen.run(u, y)
+
+
+@pytest.mark.parametrize("cls", [StateVariableFilter, StateSpaceModel])
+def test_step_on_rows_the_caller_keeps_equals_batch(system, cls) -> None:  # type: ignore[no-untyped-def]
+    model, u, y = system
+    uu = np.stack([u, u[::-1], 0.5 * u])
+    yy = np.stack([y, y[::-1], 0.5 * y])
+    batch = cls(model).run(uu, yy).residual
+    gen = cls(model)
+    x, y_hat = gen.initial_state(3)
+    out = np.full_like(batch, np.nan)
+    for k in range(u.shape[0]):  # stream 2 joins late: step any subset of the rows
+        rows = np.array([0, 1, 2]) if k >= 40 else np.array([0, 1])
+        if k == 40:
+            x[2], y_hat[2] = (a[0] for a in gen.initial_state(1))
+        xs, ys = x[rows], y_hat[rows]
+        _, res = gen.step(xs, ys, uu[rows, k - (rows == 2) * 40], yy[rows, k - (rows == 2) * 40])
+        x[rows], y_hat[rows] = xs, ys
+        out[rows, k - (rows == 2) * 40] = res
+    np.testing.assert_array_equal(out[:2], batch[:2])
+    np.testing.assert_array_equal(out[2, : u.shape[0] - 40], batch[2, : u.shape[0] - 40])
+    with pytest.raises(DataError, match="x and y_hat must be"):
+        gen.step(x[:1], y_hat, uu[:, 0], yy[:, 0])

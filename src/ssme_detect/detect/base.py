@@ -197,6 +197,31 @@ class SequentialDetector(ABC):
             return Alarm(k, float(stat[0, 0]), self.name, self._alarm_info(before, 0))
         return None
 
+    def new_state(self, n_streams: int) -> dict[str, np.ndarray]:
+        """State arrays of ``n_streams`` new streams, for :meth:`step_streams`."""
+        return self._initial_state(int(n_streams))
+
+    def step_streams(
+        self, state: dict[str, np.ndarray], r: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+        """One sample ``r (n_streams, dim)`` of streams whose state the caller keeps.
+
+        Returns the new state, the statistic, the alarm flags and the skipped flags
+        ``(n_streams,)`` of this sample. It is the step :meth:`update` and :meth:`run`
+        share (missing samples skipped, restarts after alarms), so a monitor that keeps
+        the rows of many streams and steps any subset of them gets the batch result for
+        each; :meth:`alarm_info` gives the detail of an alarm from the state before it.
+        """
+        arr = np.asarray(r, dtype=np.float64)
+        if arr.ndim != 2 or arr.shape[1] != self.dim:
+            raise DataError(f"r must have shape (n_streams, {self.dim}); got {describe(r)}")
+        new, stat, alarm, skipped = self._run_block(state, arr[:, None, :])
+        return new, stat[:, 0], alarm[:, 0], skipped[:, 0]
+
+    def alarm_info(self, state: dict[str, np.ndarray], i: int) -> dict[str, Any]:
+        """Detail of an alarm of stream ``i`` from the state before the alarming sample."""
+        return self._alarm_info(state, i)
+
     def _run_block(
         self, state: dict[str, np.ndarray], arr: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:

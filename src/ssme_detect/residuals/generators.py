@@ -330,19 +330,63 @@ class ResidualGenerator:
         self, u: np.ndarray, y: np.ndarray, r: np.ndarray | None
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`update` for a leading run axis: one block of one sample per stream."""
-        r2 = None if r is None else np.atleast_2d(np.asarray(r, dtype=np.float64))
+        n_runs = np.atleast_2d(u).shape[0]
+        if self._x is None or self._y_hat is None:
+            self._x, self._y_hat = self.initial_state(n_runs, r)
+        elif self._x.shape[0] != n_runs:
+            raise DataError(
+                f"this generator streams {self._x.shape[0]} runs; got {n_runs} (call reset())"
+            )
+        return self.step(self._x, self._y_hat, u, y, r)
+
+    def initial_state(
+        self, n_streams: int, schedule: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        r"""State ``x (n_streams, n)`` and prediction ``y_hat (n_streams, p)`` of new records.
+
+        :math:`x(0) = 0` and :math:`\hat y(0) = y_0(r_0)`, with ``schedule`` the first
+        sample's scheduling variables ``(n_streams, n_schedule)`` of a linked model.
+        """
+        rr = None
+        if self.model.needs_schedule:
+            if schedule is None:
+                raise DataError(
+                    "schedule (the scheduling variables of each sample) is required for "
+                    "a linked model; got None"
+                )
+            rr = np.atleast_2d(np.asarray(schedule, dtype=np.float64))[:, None]
+        return np.zeros((int(n_streams), self.model.n_states)), self._initial_prediction(
+            rr, int(n_streams)
+        )
+
+    def step(
+        self,
+        x: np.ndarray,
+        y_hat: np.ndarray,
+        u: np.ndarray,
+        y: np.ndarray,
+        schedule: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One sample of ``R`` independent streams whose state the caller keeps.
+
+        ``x (R, n)`` and ``y_hat (R, p)`` (from :meth:`initial_state`) are advanced in
+        place; ``u (R, m)``, ``y (R, p)``, ``schedule (R, n_schedule)``. Returns the
+        prediction and the residual ``(R, p)`` of this sample. It is the recursion of
+        :meth:`run` (the same compiled block), so a record stepped sample by sample
+        gives the batch residual exactly; a monitor holding many streams gathers and
+        scatters their rows around this call.
+        """
+        r2 = None if schedule is None else np.atleast_2d(np.asarray(schedule, dtype=np.float64))
         uu, yy, rr, _ = self._check(
             np.atleast_2d(u)[:, None],
             np.atleast_2d(y)[:, None],
             None if r2 is None else r2[:, None],
         )
         n_runs = uu.shape[0]
-        if self._x is None or self._y_hat is None:
-            self._x = np.zeros((n_runs, self.model.n_states))
-            self._y_hat = self._initial_prediction(rr, n_runs)
-        elif self._x.shape[0] != n_runs:
+        if x.shape != (n_runs, self.model.n_states) or y_hat.shape != (n_runs, yy.shape[2]):
             raise DataError(
-                f"this generator streams {self._x.shape[0]} runs; got {n_runs} (call reset())"
+                f"x and y_hat must be ({n_runs}, {self.model.n_states}) and ({n_runs}, "
+                f"{yy.shape[2]}) for {n_runs} streams; got {describe(x)} and {describe(y_hat)}"
             )
         mats = self.model.scheduled(None if rr is None else rr)
         lead = (n_runs, 1)
@@ -358,8 +402,8 @@ class ResidualGenerator:
             np.ascontiguousarray(uu),
             np.ascontiguousarray(yy),
             self.feeds_measurement,
-            self._x,
-            self._y_hat,
+            x,
+            y_hat,
             pred,
             states,
         )

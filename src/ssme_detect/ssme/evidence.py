@@ -39,6 +39,7 @@ __all__ = [
     "component_of",
     "gather_evidence",
     "stuck_or_frozen",
+    "window_evidence",
 ]
 
 #: Residual channels as named in sensor-fault labels, in the order of the residual.
@@ -87,15 +88,30 @@ class Evidence:
 def gather_evidence(res: EngineResiduals, front_end: AlarmWindows, linked: LinkedModel) -> Evidence:
     """Windows, deficits and features of the records in ``res`` (module docstring)."""
     sel = front_end.select(res.dy2)
+    dy, u, r = (front_end.extract(a, sel) for a in (res.dy2, res.u, res.r))
+    dt = float(res.t_s[1] - res.t_s[0]) if res.t_s.size > 1 else linked.dt
+    return window_evidence(sel, dy, u, r, front_end, linked, dt)
+
+
+def window_evidence(
+    sel: WindowSelection,
+    dy: np.ndarray,
+    u: np.ndarray,
+    r: np.ndarray,
+    front_end: AlarmWindows,
+    linked: LinkedModel,
+    dt: float,
+) -> Evidence:
+    """The evidence of windows already placed: ``sel`` and its complete windows ``dy``,
+    ``u``, ``r`` ``(n_complete, length, .)`` of the residual (12), the commands and the
+    schedule, sampled every ``dt`` s (what a monitor has gathered sample by sample)."""
     idx = np.flatnonzero(sel.complete)
     sd = np.sqrt(np.diag(front_end.cov))
-    dy, u, r = (front_end.extract(a, sel) for a in (res.dy2, res.u, res.r))
     if idx.size == 0:
         empty = np.zeros((0, front_end.length, 2))
         est = DeficitEstimate(empty, empty, np.zeros((0, front_end.length, sd.size)))
         return Evidence(sel, idx, np.zeros((0, len(FEATURE_NAMES))), est, sd)
     est = estimate_deficits(linked, dy, u, r, sd**2)
-    dt = float(res.t_s[1] - res.t_s[0]) if res.t_s.size > 1 else linked.dt
     feats = window_features(est, u, sd, lead=front_end.lead, dt=dt)
     return Evidence(sel, idx, feats, est, sd)
 
