@@ -11,8 +11,8 @@ exit with status 2; Ctrl-C exits with 130.
 One thin module per command group: :mod:`.engine` (steady, simulate, faults,
 step-response), :mod:`.paper` (demo, reproduce), :mod:`.diagnosis` (diagnose,
 diagnosis), :mod:`.identify`, :mod:`.plant` (calibrate, detect, and ``identify --data``),
-:mod:`.bench` (benchmark), :mod:`.gap` (gap, gap-trials,
-gap-downstream), :mod:`.artefacts` (inspect, upgrade).
+:mod:`.monitor` (monitor, monitor-calibrate), :mod:`.bench` (benchmark), :mod:`.gap`
+(gap, gap-trials, gap-downstream), :mod:`.artefacts` (inspect, upgrade).
 """
 
 from __future__ import annotations
@@ -22,7 +22,17 @@ import importlib
 from ssme_detect.cli._app import app, main
 
 # registered in this order, which is the order `ssme-detect --help` lists them in
-for _group in ("engine", "paper", "diagnosis", "identify", "plant", "bench", "gap", "artefacts"):
+for _group in (
+    "engine",
+    "paper",
+    "diagnosis",
+    "identify",
+    "plant",
+    "monitor",
+    "bench",
+    "gap",
+    "artefacts",
+):
     importlib.import_module(f"{__name__}.{_group}")
 
 __all__ = ["app", "main"]
