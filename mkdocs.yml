@@ -38,6 +38,7 @@ nav:
   - Classifier: classify.md
   - Benchmark: benchmark.md
   - Sim-to-real gap: gap.md
+  - Monitoring a test stand: monitor.md
   - Command line: cli.md
   - Files, outputs and bad input: files.md
   - Architecture: architecture.md
@@ -51,4 +52,5 @@ nav:
       - Classifier: api/classify.md
       - Benchmark: api/bench.md
       - Sim-to-real gap: api/gap.md
+      - Monitor: api/monitor.md
       - Data and files: api/data.md

@@ -256,10 +256,10 @@ def monitor(
         if out is not sys.stdout:
             out.close()
     if not quiet:
-        _summary(runner.summary)
+        _summary(runner.summary, runner.monitor.engines)
 
 
-def _summary(summary: dict[str, dict[str, Any]]) -> None:
+def _summary(summary: dict[str, dict[str, Any]], order: tuple[str, ...]) -> None:
     """Each engine's first alarm and last diagnosis, on standard error."""
     from rich import box
     from rich.console import Console
@@ -268,7 +268,8 @@ def _summary(summary: dict[str, dict[str, Any]]) -> None:
     table = Table(title="monitor", box=box.SIMPLE, pad_edge=False)
     for col in ("engine", "samples", "alarms", "first alarm [s]", "diagnosis"):
         table.add_column(col, overflow="fold")
-    for engine, one in summary.items():
+    for engine in order:
+        one = summary.get(engine, {})
         end = one.get("end", {})
         first = one.get("first_alarm")
         d = one.get("diagnosis")

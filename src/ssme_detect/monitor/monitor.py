@@ -12,13 +12,14 @@ gives its alarms and diagnoses exactly.
 
 Latency is the time from a call of :meth:`Monitor.push` (or :meth:`Monitor.push_many`)
 to its return, charged to every sample of the call; :meth:`Monitor.heartbeat` reports
-its percentiles since the last heartbeat.
+its percentiles since the last heartbeat (over the last :data:`LATENCY_WINDOW` samples).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -33,7 +34,10 @@ from ssme_detect.monitor.parse import Sample
 from ssme_detect.monitor.policy import SamplePolicy
 from ssme_detect.monitor.windows import Window
 
-__all__ = ["Monitor"]
+__all__ = ["LATENCY_WINDOW", "Monitor"]
+
+LATENCY_WINDOW = 1_000_000
+"""Most sample latencies kept between heartbeats (memory stays bounded without them)."""
 
 
 @dataclass
@@ -99,8 +103,7 @@ class Monitor:
         self._streams: dict[str, _Stream] = {}
         self._cap = 0
         self._alloc(4)
-        self._latency: list[float] = []
-        self._latency_all: list[float] = []
+        self._latency: deque[float] = deque(maxlen=LATENCY_WINDOW)
 
     # -- state arrays -----------------------------------------------------------------
     def _alloc(self, cap: int) -> None:
@@ -205,8 +208,7 @@ class Monitor:
     def heartbeat(self, t_s: float | None = None) -> Event:
         """Every stream's status and the latency since the last heartbeat [ms]."""
         lat = np.asarray(self._latency) * 1e3
-        self._latency_all.extend(self._latency)
-        self._latency = []
+        self._latency.clear()
         stats: dict[str, float] = {"n": int(lat.size)}
         if lat.size:
             stats.update(
@@ -228,8 +230,9 @@ class Monitor:
         )
 
     def latencies(self) -> np.ndarray:
-        """Every sample's latency so far [s]."""
-        return np.asarray(self._latency_all + self._latency)
+        """The latency [s] of every sample since the last heartbeat (the last
+        :data:`LATENCY_WINDOW` of them)."""
+        return np.asarray(self._latency)
 
     # -- the policy -------------------------------------------------------------------
     def _issue(self, st: _Stream, kind: str) -> None:
