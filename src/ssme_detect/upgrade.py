@@ -86,6 +86,9 @@ _SCHEMAS = (
     "ssme-detect/classifier/2",
     "ssme-detect/classifier/3",
     "ssme-detect/diagnoser/2",
+    "ssme-detect/plant-model/1",
+    "ssme-detect/plant-detector/1",
+    "ssme-detect/monitor-checkpoint/1",
 )
 
 

@@ -207,3 +207,21 @@ def test_outputs_never_overwrite_inputs_and_plants_need_a_detector(
     assert main(["monitor", "--replay", str(rep), *_plant(silverbox), "--checkpoint",
                  str(ckpt)]) == 2  # fmt: skip
     assert "c.ckpt" in capsys.readouterr().err
+
+
+def test_inspect_verifies_a_checkpoint_and_the_plant_files(
+    silverbox: dict[str, Path], tmp_path: Path, monkeypatch: Any
+) -> None:
+    ckpt = tmp_path / "mon.ckpt"
+    monkeypatch.setattr("sys.stdin", io.StringIO(silverbox["arrow"].read_text()))
+    assert main(["monitor", *_plant(silverbox), "--checkpoint", str(ckpt), "-q"]) == 0
+    for path, schema in (
+        (ckpt, "ssme-detect/monitor-checkpoint/1"),
+        (silverbox["model"], "ssme-detect/plant-model/1"),
+        (silverbox["detector"], "ssme-detect/plant-detector/1"),
+    ):
+        out = tmp_path / "inspect.json"
+        assert main(["inspect", str(path), "--json", str(out), "-q"]) == 0
+        info = json.loads(out.read_text())
+        assert info["schema"] == schema
+    assert info["arrays"]  # the detector's members, as arrays

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -59,8 +60,9 @@ def test_sample_by_sample_equals_the_batch_pipeline(silverbox: dict[str, Path]) 
     assert alarms == list(np.flatnonzero(batch.alarm))
     assert len(alarms) > 20  # the arrow's high-amplitude end alarms: the test is not empty
     # the residual the detector saw, sample for sample (the ring keeps the last ones)
-    ring = mon._ring_r[0, np.arange(t.size - mon._ring + 1, t.size) % mon._ring, 0]
-    np.testing.assert_array_equal(ring, batch.residual[t.size - mon._ring + 1 :, 0])
+    rows = mon._rows
+    ring = rows.a["ring_r"][0, rows.positions(t.size - rows.ring, t.size - 1), 0]
+    np.testing.assert_array_equal(ring, batch.residual[t.size - rows.ring :, 0])
 
 
 def test_the_alarms_are_those_of_ssme_detect_detect(silverbox: dict[str, Path]) -> None:
@@ -229,3 +231,35 @@ def test_bad_arguments_name_themselves(silverbox: dict[str, Path]) -> None:
         mon.push(Sample("0", 0.0, np.zeros(2), np.zeros(1), np.zeros(0)))
     with pytest.raises(ConfigError, match="engine must be one of"):
         mon.status("nobody")
+
+
+def test_the_policy_places_a_sample_by_its_time() -> None:
+    pol = SamplePolicy(max_gap=2)
+    assert pol.place(1.0, 1.0, 0.1) == ("duplicate", 0)
+    assert pol.place(1.04, 1.0, 0.1) == ("duplicate", 0)  # within half an interval
+    assert pol.place(0.9, 1.0, 0.1) == ("out_of_order", 0)
+    assert pol.place(1.1, 1.0, 0.1) == ("next", 0)
+    assert pol.place(1.3, 1.0, 0.1) == ("gap", 2)
+    assert pol.place(1.4, 1.0, 0.1) == ("restart", 3)
+    assert pol.lateness(10.0, 0.0, 9.0, 0.0) is None  # on time
+    assert SamplePolicy(late_after=0.5).lateness(10.0, 0.0, 9.0, 0.0) == pytest.approx(1.0)
+
+
+def test_a_checkpoint_edited_behind_its_digest_is_refused_by_name(
+    silverbox: dict[str, Path], tmp_path: Path, reencode: Any
+) -> None:
+    from ssme_detect.monitor.checkpoint import SCHEMA
+
+    chain = _chain(silverbox)
+    t, u, y = _record(silverbox["arrow"], 100)
+    mon = Monitor(chain)
+    for smp in _samples(t, u, y):
+        mon.push(smp)
+    path = save_checkpoint(mon, tmp_path / "mon.ckpt")
+
+    def shrink(doc: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        arrays["x"] = arrays["x"][:, :1]
+
+    reencode(path, SCHEMA, shrink)
+    with pytest.raises(DataError, match=r"mon\.ckpt.*array 'x' must be \(1, 3\); got \(1, 1\)"):
+        load_checkpoint(path, chain)

@@ -19,7 +19,8 @@ def inspect(
     json_path: JsonOpt = None,
     quiet: QuietOpt = False,
 ) -> None:
-    """Verify a saved model, detector, classifier or diagnoser and say what it holds."""
+    """Verify a saved model, detector, classifier, diagnoser or monitor checkpoint and say
+    what it holds."""
     from ssme_detect.upgrade import describe_artefact
 
     with session(quiet, files={"--json": json_path}, inputs={"PATH": path}):

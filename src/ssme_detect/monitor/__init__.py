@@ -8,7 +8,9 @@
 - :mod:`~ssme_detect.monitor.policy`: what happens to late, missing, duplicated,
   out-of-order and malformed samples.
 - :mod:`~ssme_detect.monitor.events`: the events a monitor emits (JSON lines).
-- :mod:`~ssme_detect.monitor.monitor`: :class:`Monitor`, many streams stepped together.
+- :mod:`~ssme_detect.monitor.monitor`: :class:`Monitor`, many streams stepped together;
+  :mod:`~ssme_detect.monitor.rows` keeps their state in the rows of shared arrays, and
+  :mod:`~ssme_detect.monitor.episodes` their alarm episodes.
 - :mod:`~ssme_detect.monitor.checkpoint`: saving and resuming a monitor's state.
 - :mod:`~ssme_detect.monitor.parse` and :mod:`~ssme_detect.monitor.sources`: samples
   from CSV or JSON lines, standard input, a growing file, a socket, a recorded run.

@@ -18,8 +18,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from ssme_detect.core.artefact import read_artefact, write_artefact
 from ssme_detect.core.errors import DataError
 from ssme_detect.monitor.chain import Chain
@@ -61,21 +59,12 @@ def load_checkpoint(
         not isinstance(s, dict) or s.get("slot") != i for i, s in enumerate(streams)
     ):
         raise DataError(f"{name}: {where} holds a malformed list of streams")
-    ref, ref_arrays = mon.state()
-    if doc.get("ring") != ref["ring"]:
-        raise DataError(
-            f"{name}: {where} keeps a ring of {doc.get('ring')} samples, not {ref['ring']}"
-        )
-    n = len(streams)
-    for key, val in ref_arrays.items():
-        got = arrays.get(key)
-        want = (n, *val.shape[1:])
-        if got is None or got.shape != want:
-            shape = None if got is None else got.shape
-            raise DataError(f"{name}: {where}: array {key!r} must be {want}; got {shape}")
-        arrays[key] = np.asarray(got, dtype=np.float64)
+    if doc.get("ring") != mon.state()[0]["ring"]:
+        raise DataError(f"{name}: {where} keeps another ring of samples than this chain's")
     try:
         mon.restore(doc, arrays)
+    except DataError as exc:
+        raise DataError(f"{name}: {where}: {exc}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise DataError(f"{name}: {where} holds a malformed stream ({exc})") from None
     return mon

@@ -2,7 +2,7 @@
 
 Every stream is expected to bring one sample every ``dt`` seconds. A sample's time
 :math:`t` is compared with the stream's last accepted time :math:`t_\\text{last}`, with a
-tolerance of half an interval:
+tolerance of half an interval (:meth:`SamplePolicy.place`):
 
 =============================  ==========================================================
 :math:`t \\approx t_\\text{last} + dt`  the next sample: processed
@@ -56,3 +56,23 @@ class SamplePolicy:
             raise ConfigError(f"max_gap must be an integer >= 0; got {describe(self.max_gap)}")
         if not (isinstance(self.late_after, int | float) and self.late_after > 0):
             raise ConfigError(f"late_after must be a number > 0; got {describe(self.late_after)}")
+
+    def place(self, t: float, t_last: float, dt: float) -> tuple[str, int]:
+        """Where a sample at ``t`` falls after one at ``t_last``: ``("next", 0)``,
+        ``("duplicate", 0)``, ``("out_of_order", 0)``, ``("gap", g)`` or ``("restart", g)``
+        with ``g`` the samples missing between them."""
+        d = t - t_last
+        if abs(d) < dt / 2:
+            return "duplicate", 0
+        if d < 0:
+            return "out_of_order", 0
+        g = round(d / dt) - 1
+        if g == 0:
+            return "next", 0
+        return ("restart" if g > self.max_gap else "gap"), g
+
+    def lateness(self, arrival: float, wall0: float, t: float, t0: float) -> float | None:
+        """Seconds a sample arriving at ``arrival`` is late, if beyond ``late_after``
+        (the stream's first sample, time ``t0``, arrived at ``wall0``)."""
+        late = arrival - (wall0 + (t - t0))
+        return late if late > self.late_after else None
