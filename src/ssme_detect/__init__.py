@@ -18,6 +18,8 @@ classify               :class:`TwoLevelClassifier` (the paper's two levels, any 
 benchmark              :func:`plant_benchmark` (any :class:`Plant`), :func:`run_benchmark`
                        (the SSME campaign)
 sim-to-real gap        :func:`diagnose_gap` (paired runs, a simulator or any :class:`Plant`)
+live streams           :class:`Monitor` of a :class:`Chain` (:func:`plant_chain` for your
+                       own plant; ``ssme_detect.ssme.monitor.ssme_chain`` for the SSME)
 =====================  ==================================================================
 
 Names are loaded when first used, so ``import ssme_detect`` stays light (no torch, no Dask).
@@ -76,6 +78,9 @@ _LAZY: dict[str, str] = {
     "detect_records": "ssme_detect.workflow.detection",
     "run_benchmark": "ssme_detect.bench.benchmark",
     "diagnose_gap": "ssme_detect.gap.diagnosis",
+    "Monitor": "ssme_detect.monitor.monitor",
+    "Chain": "ssme_detect.monitor.chain",
+    "plant_chain": "ssme_detect.monitor.plant",
 }
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
@@ -96,6 +101,9 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from ssme_detect.ident.fit import fit_alpha
     from ssme_detect.ident.linked import LinkedModel
     from ssme_detect.ident.selection import select_indices
+    from ssme_detect.monitor.chain import Chain
+    from ssme_detect.monitor.monitor import Monitor
+    from ssme_detect.monitor.plant import plant_chain
     from ssme_detect.residuals.generators import StateSpaceModel, StateVariableFilter
     from ssme_detect.workflow.detection import calibrate_records, detect_records
     from ssme_detect.workflow.model import identify_plant, identify_records
@@ -121,6 +129,7 @@ __all__ = [
     "SPRT",
     "AlphaModel",
     "AlphaStructure",
+    "Chain",
     "ConfigError",
     "DataError",
     "DetectorBank",
@@ -129,6 +138,7 @@ __all__ = [
     "FaultSpecError",
     "GaussianShift",
     "LinkedModel",
+    "Monitor",
     "NPThreshold",
     "NeuralFaultClassifier",
     "Plant",
@@ -151,6 +161,7 @@ __all__ = [
     "identify_plant",
     "identify_records",
     "plant_benchmark",
+    "plant_chain",
     "read_records",
     "run_benchmark",
     "select_indices",
