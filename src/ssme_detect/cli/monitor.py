@@ -105,8 +105,9 @@ def monitor(
     replay: Annotated[
         list[Path] | None,
         typer.Option(
+            metavar="FILE",
             help="A recorded run (CSV or JSON lines) to replay; repeat it for a fleet "
-            "(each file one engine, named by the file, unless --id names a column)."
+            "(each file one engine, named by the file, unless --id names a column).",
         ),
     ] = None,
     follow: Annotated[
@@ -157,7 +158,8 @@ def monitor(
         float | None, typer.Option(help="Seconds behind real time before a sample is late.")
     ] = None,
     idle: Annotated[
-        float, typer.Option(help="--follow: stop after this many seconds without growth.")
+        float,
+        typer.Option(help="--follow: stop after this many seconds without growth.", min=0.0),
     ] = 5.0,
     max_connections: Annotated[
         int | None, typer.Option(help="--listen: stop after this many connections closed.", min=1)
