@@ -18,10 +18,10 @@ import argparse
 import numpy as np
 
 from ssme_detect.bench.campaign import CampaignSettings, nominal_seeds
-from ssme_detect.bench.detectors import DetectorDesign, design_detectors
+from ssme_detect.bench.detectors import DetectorDesign
 from ssme_detect.bench.runs import nominal_runs
-from ssme_detect.bench.sources import SourceModels, fit_conditional, residual_sources
-from ssme_detect.bench.steps import design_detectors_per_level, simulate_runs
+from ssme_detect.bench.sources import residual_sources
+from ssme_detect.bench.steps import design_detectors_per_level, design_level, simulate_runs
 from ssme_detect.ssme.engine_residuals import default_linked_model
 
 
@@ -37,17 +37,8 @@ def main() -> int:
     level = settings.noise_levels[0]
     designed = design_detectors_per_level(linked, sims, settings)
     full = designed.models[level]
-    pilots = [s.pilot for s in sims]
-    cells = SourceModels(
-        linked,
-        full.kalman,
-        fit_conditional(linked, pilots, settings.dt, settings.burn_in_s),
-    )
-    srcs = [residual_sources(p, cells, settings.dt, settings.burn_in_s) for p in pilots]
-    pooled = {k: np.concatenate([x[k] for x in srcs]) for k in srcs[0]}
-    cell_designs = design_detectors(
-        pooled, cells, window=settings.glr_window, design_deficit_deg=settings.design_deficits
-    )
+    pilots = [s.pilot for s in sims if s.condition.noise == level]
+    cells, cell_designs = design_level(linked, pilots, full.kalman, settings, request_error=False)
 
     def named(designs: list[DetectorDesign], name: str) -> DetectorDesign:
         return next(d for d in designs if d.name == name)

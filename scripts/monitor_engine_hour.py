@@ -40,8 +40,9 @@ def main() -> None:
     det = calibrate_monitor_detector(diag, rate=args.rate, hours=args.hours, seed=args.seed)
     cal = det.calibration
     print(
-        f"calibrated: threshold {cal['threshold']:.4g}, {cal['alarms']} alarms in "
-        f"{cal['exposure']:.3g} h (allowed {cal['allowed']})"
+        f"calibrated: threshold {cal['threshold']:.4g} (the front end's "
+        f"{diag.front_end_.threshold:.4g}), {cal['alarms']} alarms in {cal['exposure']:.3g} h "
+        f"(allowed {cal['allowed']})"
     )
     n = int(np.ceil(args.test_hours * 3600.0 / DURATION))
     cases = draw_cases(["none"], n, seed=args.test_seed, duration=DURATION)

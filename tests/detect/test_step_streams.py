@@ -31,7 +31,10 @@ def test_stepping_a_subset_of_streams_equals_the_batch_run(make) -> None:  # typ
     for k in range(400):
         rows = np.array([0, 2]) if k % 3 else np.array([0, 1, 2])
         sub = {key: val[rows] for key, val in state.items()}
+        kept = {key: val.copy() for key, val in sub.items()}
         new, _stat, hit, _skip = det.step_streams(sub, r[rows, k])
+        for key, val in kept.items():  # the state passed in is left as it was
+            np.testing.assert_array_equal(sub[key], val)
         for key, val in new.items():
             state[key][rows] = val
         alarm[rows, k] = hit

@@ -193,17 +193,22 @@ def test_a_checkpoint_resumes_without_losing_an_alarm(
     assert not [e for e in rest if e.kind in ("duplicate", "out_of_order")]
 
 
+def _checkpointed(chain: Chain, silverbox: dict[str, Path], path: Path) -> Path:
+    """The checkpoint of a monitor that has seen the arrow's first 100 samples."""
+    t, u, y = _record(silverbox["arrow"], 100)
+    mon = Monitor(chain)
+    for smp in _samples(t, u, y):
+        mon.push(smp)
+    return save_checkpoint(mon, path)
+
+
 def test_a_checkpoint_of_another_chain_or_damaged_is_refused(
     silverbox: dict[str, Path], tmp_path: Path
 ) -> None:
     from ssme_detect.detect import GLR
 
     chain = _chain(silverbox)
-    t, u, y = _record(silverbox["arrow"], 100)
-    mon = Monitor(chain)
-    for smp in _samples(t, u, y):
-        mon.push(smp)
-    path = save_checkpoint(mon, tmp_path / "mon.ckpt")
+    path = _checkpointed(chain, silverbox, tmp_path / "mon.ckpt")
     other = Chain(
         chain.generator, GLR(np.eye(1), 30.0), chain.inputs, chain.outputs, chain.dt,
         fingerprint="another",
@@ -251,11 +256,7 @@ def test_a_checkpoint_edited_behind_its_digest_is_refused_by_name(
     from ssme_detect.monitor.checkpoint import SCHEMA
 
     chain = _chain(silverbox)
-    t, u, y = _record(silverbox["arrow"], 100)
-    mon = Monitor(chain)
-    for smp in _samples(t, u, y):
-        mon.push(smp)
-    path = save_checkpoint(mon, tmp_path / "mon.ckpt")
+    path = _checkpointed(chain, silverbox, tmp_path / "mon.ckpt")
 
     def shrink(doc: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
         arrays["x"] = arrays["x"][:, :1]

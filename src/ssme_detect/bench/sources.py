@@ -36,7 +36,7 @@ Samples before ``burn_in_s`` are NaN (left out of every test).
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,6 +64,7 @@ __all__ = [
     "fit_conditional",
     "fit_kalman",
     "fit_request_error",
+    "pilot_residuals",
     "residual_sources",
 ]
 
@@ -105,25 +106,49 @@ def conditions(sched: np.ndarray, dt: float) -> np.ndarray:
     return condition_features(sched, dt, RATE_MEMORY_S)
 
 
-def _dy2(
+def pilot_residuals(
     linked: LinkedModel, runs: Sequence[RunArrays], dt: float, burn_in_s: float
-) -> Iterator[tuple[RunArrays, np.ndarray]]:
+) -> list[np.ndarray]:
+    """``dy2`` of each of ``runs`` ``(n_runs, n_samples, 4)``, NaN over the burn-in: what
+    :func:`fit_request_error` and :func:`fit_conditional` read (compute it once for both)."""
     gen = StateSpaceModel(linked)
     k = round(burn_in_s / dt)
+    out = []
     for run in runs:
         r = gen.run(run.u, run.y, run.sched).residual
         r[:, :k] = np.nan
-        yield run, r
+        out.append(r)
+    return out
+
+
+def _residuals_of(
+    linked: LinkedModel,
+    runs: Sequence[RunArrays],
+    dt: float,
+    burn_in_s: float,
+    dy2: Sequence[np.ndarray] | None,
+) -> Sequence[np.ndarray]:
+    if dy2 is None:
+        return pilot_residuals(linked, runs, dt, burn_in_s)
+    if len(dy2) != len(runs) or any(
+        r.shape != run.y.shape for r, run in zip(dy2, runs, strict=True)
+    ):
+        raise ConfigError("dy2 must hold one residual per run, of its outputs' shape")
+    return dy2
 
 
 def fit_request_error(
-    linked: LinkedModel, runs: Sequence[RunArrays], dt: float, burn_in_s: float
+    linked: LinkedModel,
+    runs: Sequence[RunArrays],
+    dt: float,
+    burn_in_s: float,
+    *,
+    dy2: Sequence[np.ndarray] | None = None,
 ) -> RequestErrorModel:
-    """The request-driven prediction of ``dy2`` on fault-free ``runs`` (after the burn-in)."""
-    pairs = list(_dy2(linked, runs, dt, burn_in_s))
-    return RequestErrorModel(REQUEST_MEMORY_S).fit(
-        [r for _, r in pairs], [run.sched for run, _ in pairs], dt
-    )
+    """The request-driven prediction of ``dy2`` on fault-free ``runs`` (after the burn-in);
+    ``dy2`` is their :func:`pilot_residuals` if already computed."""
+    res = _residuals_of(linked, runs, dt, burn_in_s, dy2)
+    return RequestErrorModel(REQUEST_MEMORY_S).fit(list(res), [run.sched for run in runs], dt)
 
 
 def fit_conditional(
@@ -132,13 +157,15 @@ def fit_conditional(
     dt: float,
     burn_in_s: float,
     request_error: RequestErrorModel | None = None,
+    *,
+    dy2: Sequence[np.ndarray] | None = None,
 ) -> ConditionalStats:
     """The cells' bias and covariance of ``dy2`` (less ``request_error``'s prediction) on
-    fault-free ``runs``."""
+    fault-free ``runs``; ``dy2`` is their :func:`pilot_residuals` if already computed."""
     stats = ConditionalStats(CONDITION_EDGES, min_samples=200)
     res = []
     cond = []
-    for run, r in _dy2(linked, runs, dt, burn_in_s):
+    for run, r in zip(runs, _residuals_of(linked, runs, dt, burn_in_s, dy2), strict=True):
         if request_error is not None:
             r = r - request_error.predict(run.sched, dt)
         res.append(r.reshape(-1, r.shape[-1]))

@@ -16,6 +16,7 @@ import numpy as np
 
 from ssme_detect.bench.campaign import PILOT_RUNS, BenchCase, CampaignSettings
 from ssme_detect.bench.detectors import DetectorDesign, design_detectors
+from ssme_detect.bench.runs import RunArrays
 from ssme_detect.bench.scheduling import map_conditions
 from ssme_detect.bench.scoring import noise_variance
 from ssme_detect.bench.sources import (
@@ -23,6 +24,7 @@ from ssme_detect.bench.sources import (
     fit_conditional,
     fit_kalman,
     fit_request_error,
+    pilot_residuals,
     residual_sources,
 )
 from ssme_detect.bench.tasks import (
@@ -33,6 +35,7 @@ from ssme_detect.bench.tasks import (
     simulate_condition,
 )
 from ssme_detect.bench.thresholds import calibrate_threshold
+from ssme_detect.detect.kalman_scheduled import ScheduledKalman
 from ssme_detect.ident.linked import LinkedModel
 
 __all__ = [
@@ -42,6 +45,7 @@ __all__ = [
     "calibrate_thresholds",
     "cases_by_condition",
     "design_detectors_per_level",
+    "design_level",
     "evaluate_runs",
     "simulate_runs",
 ]
@@ -167,18 +171,35 @@ def design_detectors_per_level(
         pilots = [x.pilot for x in sims if x.condition.noise == level]
         kf, q = fit_kalman(linked, pilots, level)
         kalman_q[f"x{level:g}"] = q
-        err = fit_request_error(linked, pilots, settings.dt, settings.burn_in_s)
-        cond = fit_conditional(linked, pilots, settings.dt, settings.burn_in_s, err)
-        models[level] = SourceModels(linked, kf, cond, err)
-        srcs = [residual_sources(p, models[level], settings.dt, settings.burn_in_s) for p in pilots]
-        pooled = {k: np.concatenate([x[k] for x in srcs]) for k in srcs[0]}
-        designs[level] = design_detectors(
-            pooled,
-            models[level],
-            window=settings.glr_window,
-            design_deficit_deg=settings.design_deficits,
-        )
+        models[level], designs[level] = design_level(linked, pilots, kf, settings)
     return LevelDesigns(models=models, designs=designs, kalman_q=kalman_q)
+
+
+def design_level(
+    linked: LinkedModel,
+    pilots: Sequence[RunArrays],
+    kalman: ScheduledKalman,
+    settings: CampaignSettings,
+    *,
+    request_error: bool = True,
+) -> tuple[SourceModels, list[DetectorDesign]]:
+    """One noise level's source models and designs from its pilot runs.
+
+    The pilots' ``dy2`` is computed once for the request-driven prediction and the cells;
+    ``request_error=False`` leaves the prediction out (``dy2c`` = the cells alone, what
+    ``scripts/fault_free_peaks.py`` compares against).
+    """
+    dt, burn = settings.dt, settings.burn_in_s
+    dy2 = pilot_residuals(linked, pilots, dt, burn)
+    err = fit_request_error(linked, pilots, dt, burn, dy2=dy2) if request_error else None
+    cond = fit_conditional(linked, pilots, dt, burn, err, dy2=dy2)
+    models = SourceModels(linked, kalman, cond, err)
+    srcs = [residual_sources(p, models, dt, burn) for p in pilots]
+    pooled = {k: np.concatenate([x[k] for x in srcs]) for k in srcs[0]}
+    designs = design_detectors(
+        pooled, models, window=settings.glr_window, design_deficit_deg=settings.design_deficits
+    )
+    return models, designs
 
 
 def _level_hours(settings: CampaignSettings) -> dict[float, float]:

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ssme_detect.core.errors import ConfigError, DataError, describe
+from ssme_detect.core.intake import hold_gaps
 from ssme_detect.detect.base import SequentialDetector
 from ssme_detect.monitor.episodes import Episode, Episodes
 from ssme_detect.monitor.windows import Window, WindowDiagnoser
@@ -249,11 +250,7 @@ def _table(name: str, value: Any, n: int, cols: int) -> np.ndarray:
 
 
 def _hold(a: np.ndarray) -> np.ndarray:
-    """Forward-fill NaN down each column (the first row is complete)."""
+    """Every column held over its missing values (the first row is complete)."""
     if not np.isnan(a).any():
         return a
-    out = a.copy()
-    for k in range(1, out.shape[0]):
-        bad = np.isnan(out[k])
-        out[k, bad] = out[k - 1, bad]
-    return out
+    return np.stack([hold_gaps(a[:, j]) for j in range(a.shape[1])], axis=1)

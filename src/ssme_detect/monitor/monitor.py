@@ -329,10 +329,10 @@ class Monitor:
         origin = np.array([s.stream.origin for s in steps])
         res = np.where((missing | (k - origin < c.startup))[:, None], np.nan, res)
         a["last_u"][idx], a["last_y"][idx], a["last_s"][idx] = u, y, sch
-        before = {key: val[idx] for key, val in rows.det.items()}
-        new, stat, alarm, _ = c.detector.step_streams(
-            {key: val.copy() for key, val in before.items()}, res
-        )
+        before = {key: val[idx] for key, val in rows.det.items()}  # rows gathered: a copy
+        # step_streams returns a new state and leaves ``before`` as it was (tests/detect/
+        # test_step_streams.py), which alarm_info reads
+        new, stat, alarm, _ = c.detector.step_streams(before, res)
         for key, val in new.items():
             rows.det[key][idx] = val
         pos = k % rows.ring

@@ -74,14 +74,15 @@ class Runner:
     def emit(self, events: Iterable[Event]) -> None:
         """Write events, one JSON line each."""
         for e in events:
+            doc = e.to_json()
             self.counts[e.kind] = self.counts.get(e.kind, 0) + 1
             if e.engine is not None and e.kind in ("alarm", "diagnosis", "end"):
                 one = self.summary.setdefault(e.engine, {})
                 if e.kind == "alarm":
-                    one.setdefault("first_alarm", e.to_json())
+                    one.setdefault("first_alarm", doc)
                 else:
-                    one[e.kind] = e.to_json()
-            self._write(json.dumps(e.to_json(), allow_nan=False))
+                    one[e.kind] = doc
+            self._write(json.dumps(doc, allow_nan=False))
 
     def line(self, columns: Columns, text: str, *, arrival: float | None = None) -> None:
         """One line of a live source: a header, a sample or a malformed line."""
